@@ -1,0 +1,121 @@
+"""Build the G1 scene: the project's robot MJCF plus a floor plane with a chosen contact preset.
+
+The floor geom gets a priority above every robot geom, so that MuJoCo takes *its* solref, solimp
+and friction for every robot-floor contact instead of mixing them with the robot geom's (the
+authors' scene let the feet, at priority 1, escape the soft floor).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from standup.paths import G1_XML
+from standup.sim.floor import FloorCfg
+
+FLOOR_GEOM = "floor"
+
+
+def build_spec(floor: FloorCfg, xml_path: str | Path = G1_XML) -> mujoco.MjSpec:
+    spec = mujoco.MjSpec.from_file(str(xml_path))
+    max_robot_priority = max((g.priority for g in spec.geoms), default=0)
+    if floor.priority <= max_robot_priority:
+        raise ValueError(
+            f"floor priority {floor.priority} must exceed every robot geom's priority ({max_robot_priority}), "
+            "or the robot geoms' contact parameters would win over the floor's"
+        )
+    tex = spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+                           rgb1=[0.45, 0.47, 0.5], rgb2=[0.6, 0.62, 0.65], width=512, height=512)
+    mat = spec.add_material(name="floor_mat", texrepeat=[10, 10], reflectance=0.05)
+    mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
+    spec.worldbody.add_geom(
+        name=FLOOR_GEOM,
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[0, 0, 0.05],
+        material="floor_mat",
+        priority=floor.priority,
+        condim=3,
+        friction=list(floor.friction),
+        solref=list(floor.solref),
+        solimp=list(floor.solimp),
+        contype=1,
+        conaffinity=1,
+    )
+    spec.visual.global_.offwidth = 1280
+    spec.visual.global_.offheight = 720
+    return spec
+
+
+def build_model(floor: FloorCfg, xml_path: str | Path = G1_XML) -> mujoco.MjModel:
+    return build_spec(floor, xml_path).compile()
+
+
+@dataclass(frozen=True)
+class RobotIndex:
+    """Names and ids the MDP terms need, resolved once from the compiled model."""
+
+    joint_names: tuple[str, ...]
+    floor_geom: int
+    pelvis_body: int
+    torso_body: int
+    foot_bodies: tuple[int, int]
+    foot_geoms: tuple[int, ...]
+    robot_geoms: tuple[int, ...]
+    ctrl_low: np.ndarray
+    ctrl_high: np.ndarray
+    torque_limit: np.ndarray
+    stand_qpos: np.ndarray
+    fallen_qpos: np.ndarray
+
+    @staticmethod
+    def from_model(m: mujoco.MjModel) -> "RobotIndex":
+        name = lambda t, i: mujoco.mj_id2name(m, t, i)  # noqa: E731
+        bid = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n)  # noqa: E731
+        joints = tuple(name(mujoco.mjtObj.mjOBJ_JOINT, m.actuator_trnid[a, 0]) for a in range(m.nu))
+        floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, FLOOR_GEOM)
+        feet = (bid("left_ankle_roll_link"), bid("right_ankle_roll_link"))
+        foot_geoms = tuple(g for g in range(m.ngeom) if m.geom_bodyid[g] in feet)
+        robot_geoms = tuple(g for g in range(m.ngeom) if m.geom_bodyid[g] != 0)
+        jid = m.actuator_trnid[:, 0]
+        key = lambda n: m.key_qpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, n)].copy()  # noqa: E731
+        return RobotIndex(
+            joint_names=joints,
+            floor_geom=floor,
+            pelvis_body=bid("pelvis"),
+            torso_body=bid("torso_link"),
+            foot_bodies=feet,
+            foot_geoms=foot_geoms,
+            robot_geoms=robot_geoms,
+            ctrl_low=m.actuator_ctrlrange[:, 0].copy(),
+            ctrl_high=m.actuator_ctrlrange[:, 1].copy(),
+            torque_limit=m.jnt_actfrcrange[jid, 1].copy(),
+            stand_qpos=key("stand"),
+            fallen_qpos=key("fallen"),
+        )
+
+
+def floor_contacts(m: mujoco.MjModel, d: mujoco.MjData, floor_geom: int) -> list[int]:
+    """Indices of the active contacts of plain MuJoCo data that involve the floor."""
+    return [i for i in range(d.ncon) if floor_geom in (d.contact[i].geom[0], d.contact[i].geom[1])]
+
+
+def summary(m: mujoco.MjModel) -> str:
+    """Human-readable scene summary: sizes, gains, floor contact parameters as compiled."""
+    idx = RobotIndex.from_model(m)
+    f = idx.floor_geom
+    lines = [
+        f"nq={m.nq} nv={m.nv} nu={m.nu} nbody={m.nbody} ngeom={m.ngeom} timestep={m.opt.timestep}",
+        f"floor: priority={m.geom_priority[f]} solref={m.geom_solref[f].round(4).tolist()} "
+        f"solimp={m.geom_solimp[f].round(4).tolist()} friction={m.geom_friction[f].round(4).tolist()}",
+        f"max robot geom priority: {m.geom_priority[list(idx.robot_geoms)].max()} (floor wins every floor contact)",
+        "actuator                      kp     kd   ctrlrange [rad]     torque limit [Nm]",
+    ]
+    for a, j in enumerate(idx.joint_names):
+        lines.append(
+            f"{j:28s} {m.actuator_gainprm[a, 0]:5.0f} {-m.actuator_biasprm[a, 2]:6.1f}   "
+            f"[{idx.ctrl_low[a]:+.3f}, {idx.ctrl_high[a]:+.3f}]   {idx.torque_limit[a]:6.1f}"
+        )
+    return "\n".join(lines)
