@@ -19,31 +19,40 @@ from standup.sim.floor import FloorCfg
 FLOOR_GEOM = "floor"
 
 
-def build_spec(floor: FloorCfg, xml_path: str | Path = G1_XML) -> mujoco.MjSpec:
-    spec = mujoco.MjSpec.from_file(str(xml_path))
-    max_robot_priority = max((g.priority for g in spec.geoms), default=0)
-    if floor.priority <= max_robot_priority:
+def add_floor(spec: mujoco.MjSpec, floor: FloorCfg, condim: int = 3) -> mujoco.MjsGeom:
+    """Add the floor plane geom ``FLOOR_GEOM`` (checker material, ``floor``'s contact parameters) to ``spec``.
+
+    Its priority must exceed every geom already in ``spec``, so the floor's solref/solimp/friction
+    (and condim) govern every contact with it.
+    """
+    max_priority = max((g.priority for g in spec.geoms), default=0)
+    if floor.priority <= max_priority:
         raise ValueError(
-            f"floor priority {floor.priority} must exceed every robot geom's priority ({max_robot_priority}), "
+            f"floor priority {floor.priority} must exceed every other geom's priority ({max_priority}), "
             "or the robot geoms' contact parameters would win over the floor's"
         )
     tex = spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
                            rgb1=[0.45, 0.47, 0.5], rgb2=[0.6, 0.62, 0.65], width=512, height=512)
     mat = spec.add_material(name="floor_mat", texrepeat=[10, 10], reflectance=0.05)
     mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
-    spec.worldbody.add_geom(
+    return spec.worldbody.add_geom(
         name=FLOOR_GEOM,
         type=mujoco.mjtGeom.mjGEOM_PLANE,
         size=[0, 0, 0.05],
         material="floor_mat",
         priority=floor.priority,
-        condim=3,
+        condim=condim,
         friction=list(floor.friction),
         solref=list(floor.solref),
         solimp=list(floor.solimp),
         contype=1,
         conaffinity=1,
     )
+
+
+def build_spec(floor: FloorCfg, xml_path: str | Path = G1_XML) -> mujoco.MjSpec:
+    spec = mujoco.MjSpec.from_file(str(xml_path))
+    add_floor(spec, floor)
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 720
     return spec

@@ -10,6 +10,8 @@ Graph-safety rules (CUDA):
     never rebind ``self.data.qpos`` or a model field after ``capture()``.
   * Per-world model fields (``expand_model_fields``) are expanded *before* capture, for the same
     reason; their values may then change in place at any time.
+  * torch and Warp must run on one CUDA stream, or a torch op on a view may race a physics
+    kernel: the constructor makes Warp's stream torch's current stream on that device.
   * Host syncs (``.item()``, ``.cpu()``) do not belong in the per-step path; overflow is
     accumulated on the device and checked when ``check_overflow()`` is called.
 """
@@ -21,7 +23,9 @@ import numpy as np
 import torch
 import warp as wp
 
-wp.config.quiet = True  # before mujoco_warp initialises Warp: no banner, no per-module load lines
+wp.config.quiet = True  # before mujoco_warp initialises Warp: no banner
+if hasattr(wp, "LOG_WARNING"):
+    wp.config.log_level = wp.LOG_WARNING  # no per-module load lines (we print one line instead)
 
 import mujoco_warp as mjw  # noqa: E402
 
@@ -65,10 +69,16 @@ class WarpSim:
         self.nconmax, self.njmax = int(nconmax), int(njmax)
         mjd = mujoco.MjData(mjm)
         mujoco.mj_forward(mjm, mjd)
+        if not self.wp_device.is_cuda:
+            print(f"[standup] MuJoCo Warp on {self.device}: {self.num_worlds} worlds; kernels compile on first use "
+                  "(~40 s on CPU, then cached in ~/.cache/warp)", flush=True)
         with wp.ScopedDevice(self.wp_device):
             self.model = mjw.put_model(mjm)
             self.data = mjw.put_data(mjm, mjd, nworld=self.num_worlds, nconmax=self.nconmax, njmax=self.njmax)
         self.model.opt.warn_overflow = 0  # we raise ContactOverflowError ourselves
+        if self.wp_device.is_cuda:
+            stream = wp.get_stream(self.wp_device)
+            torch.cuda.set_stream(torch.cuda.ExternalStream(stream.cuda_stream, device=self.torch_device))
         self.expand_model_fields(per_world_fields)
         self._views()
         self.use_graph = self.wp_device.is_cuda if use_graph is None else bool(use_graph)

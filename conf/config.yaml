@@ -1,0 +1,23 @@
+# standup: top-level Hydra config. Tasks (tasks/*.py) are registered in Hydra's ConfigStore.
+#   python tools/train.py task=g1_soft floor=soft motion=/path/clip.csv agent.max_iterations=100
+defaults:
+  - task: g1_hard
+  - floor: null          # floor=hard|soft replaces the task's floor; env.floor.solref=[...] for custom
+  - _self_
+
+motion: default          # "default", a shipped motion name, or a path to a BONES-SEED .csv / .npz
+device: auto             # auto | cpu | cuda | cuda:N
+seed: 1
+logger: tensorboard      # tensorboard | wandb (offline works: WANDB_MODE=offline)
+wandb_project: standup
+resume: null             # a run folder: continue from its last checkpoint
+checkpoint_dir: null     # where checkpoints go (default: the Hydra run folder)
+
+hydra:
+  run:
+    dir: logs/${task_name}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: logs/multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}_${task_name}_seed${seed}
+  job:
+    chdir: false

@@ -1,0 +1,84 @@
+"""Config dataclasses. They are OmegaConf structured configs: printable, saved as YAML beside every
+checkpoint, and overridable from the Hydra command line down to each term parameter."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from standup.managers.terms import CurriculumTermCfg, EventTermCfg, RewardTermCfg, TermCfg, TerminationTermCfg
+from standup.sim.floor import FloorCfg
+
+
+@dataclass
+class SimCfg:
+    frame_skip: int = 8  # 8 x 2 ms physics steps per policy step (16 ms)
+    # Contact/constraint buffers per world. Measured on this G1 (tools/scene_info.py, tests/test_sim.py):
+    # lying poses make <= 20 contacts, standing 28; 64 contacts and 400 rows leave ample headroom.
+    nconmax: int = 64
+    njmax: int = 400
+    overflow_check_interval: int = 24  # policy steps between (host-syncing) overflow checks
+
+
+@dataclass
+class ObservationGroupCfg:
+    terms: dict[str, TermCfg] = field(default_factory=dict)  # concatenated in this order
+
+
+@dataclass
+class PhaseGateCfg:
+    """w_t = clip((phi - start) / span, 0, 1); w_track = 1 - track_drop * w_t (paper, Sec. II-B)."""
+
+    start: float = 0.65
+    span: float = 0.35
+    track_drop: float = 0.5
+
+
+@dataclass
+class EnvCfg:
+    motion: str = "default"  # "default", a shipped motion name, or a path to a BONES-SEED .csv / .npz
+    floor: FloorCfg = field(default_factory=FloorCfg)
+    sim: SimCfg = field(default_factory=SimCfg)
+    action_scale: float = 0.25  # q_cmd = q_ref + s_a a
+    stand_time: float = 2.0  # standing interval after the reference ends [s]
+    phase_gate: PhaseGateCfg = field(default_factory=PhaseGateCfg)
+    observations: dict[str, ObservationGroupCfg] = field(default_factory=dict)  # group -> ordered terms
+    rewards: dict[str, RewardTermCfg] = field(default_factory=dict)
+    terminations: dict[str, TerminationTermCfg] = field(default_factory=dict)
+    events: dict[str, EventTermCfg] = field(default_factory=dict)
+    curriculum: dict[str, CurriculumTermCfg] = field(default_factory=dict)
+
+
+@dataclass
+class AgentCfg:
+    """rsl_rl OnPolicyRunner + PPO settings (paper, Sec. II-A, scaled to thousands of GPU worlds)."""
+
+    num_envs: int = 8192
+    num_steps_per_env: int = 24
+    max_iterations: int = 400
+    save_interval: int = 25
+    hidden_dims: list[int] = field(default_factory=lambda: [512, 256, 128])
+    activation: str = "elu"
+    init_noise_std: float = 1.0
+    obs_normalization: bool = True
+    gamma: float = 0.995
+    lam: float = 0.95
+    clip_param: float = 0.2
+    num_learning_epochs: int = 5
+    num_mini_batches: int = 4
+    learning_rate: float = 3.0e-4
+    schedule: str = "adaptive"  # rsl_rl's KL-adaptive step size (desired_kl); "fixed" keeps learning_rate
+    desired_kl: float = 0.01
+    entropy_coef: float = 0.003
+    value_loss_coef: float = 1.0
+    max_grad_norm: float = 1.0
+
+
+@dataclass
+class TaskCfg:
+    task_name: str = "???"
+    env: EnvCfg = field(default_factory=EnvCfg)
+    agent: AgentCfg = field(default_factory=AgentCfg)
+    # Fine-tuning: weights + observation normaliser to start from ("auto": the shipped policy for
+    # the default motion, see policies/README.md), or null to train from scratch.
+    init_checkpoint: Any = None

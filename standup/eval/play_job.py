@@ -1,0 +1,138 @@
+"""The body of tools/play.py: load a checkpoint and its config, roll the policy out deterministically
+(or with reset noise over many worlds), and write metrics, plots, snapshots and a video."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import torch
+from omegaconf import OmegaConf
+
+from standup.paths import POLICIES
+from standup.sim import floor as floor_presets
+from standup.training import latest_checkpoint
+
+DEFAULT_POLICY = POLICIES / "g1_soft_default.pt"
+
+
+def checkpoint_and_config(checkpoint: str | None) -> tuple[Path, Path]:
+    """Resolve a checkpoint (file, run folder, or None = shipped default) and the config.yaml beside it."""
+    path = Path(checkpoint) if checkpoint else DEFAULT_POLICY
+    if path.is_dir():
+        path = latest_checkpoint(path)
+    if not path.exists():
+        raise FileNotFoundError(f"checkpoint {path} not found (give checkpoint=<run folder or model_<iter>.pt>)")
+    for cfg in (path.with_suffix(".yaml"), path.parent / "config.yaml"):
+        if cfg.exists():
+            return path, cfg
+    raise FileNotFoundError(f"no config for {path}: expected {path.with_suffix('.yaml')} or {path.parent / 'config.yaml'}")
+
+
+def build_task(cfg_path: Path, overrides: dict):
+    """The training-time TaskCfg with play overrides (floor=, motion=, any env.* key)."""
+    from standup.train_job import to_task
+
+    cfg = OmegaConf.load(cfg_path)
+    if "motion" in overrides:
+        cfg.env.motion = overrides["motion"]
+    if "floor" in overrides:
+        preset = floor_presets.preset(overrides["floor"])
+        cfg.env.floor = OmegaConf.structured(preset)
+    for k, v in overrides.items():
+        if k.startswith("env."):
+            OmegaConf.update(cfg, k, v, merge=True)
+    return to_task(cfg)
+
+
+def set_reset_noise(task, noise_q: float, noise_qd: float, start_frames: int):
+    ev = task.env.events
+    ev["start_frame"].params["start_frames"] = start_frames
+    ev["joint_noise"].params["std"] = noise_q
+    ev["velocity_noise"].params["std"] = noise_qd
+    task.env.curriculum = {}
+
+
+def load_policy(env, task, ckpt: Path):
+    from standup.training import StandUpRunner, rsl_rl_cfg
+
+    runner = StandUpRunner(env, rsl_rl_cfg(task.agent), log_dir=None, device=str(env.device))
+    runner.load(str(ckpt), map_location=str(env.device))
+    return runner.get_inference_policy(device=str(env.device))
+
+
+def rollout(env, policy, label: str, progress_every: int = 100):
+    from standup.eval.record import Recorder
+
+    env.auto_reset = False
+    rec = Recorder(env.num_envs, env.dt, float(env.stand_qpos[2]), env.robot, floor=env.cfg.floor,
+                   num_ref_frames=env.num_frames, motion_duration=env.motion.duration,
+                   stand_interval=env.cfg.stand_time, label=label)
+    obs = env.reset()
+    env.sim.forward()
+    rec.add_sim(env.sim, ref_qpos=env.ref_qpos, phase=env.phase)
+    t0 = time.time()
+    with torch.inference_mode():
+        for i in range(env.max_episode_length):
+            obs, _, _, extras = env.step(policy(obs))
+            rec.add_sim(env.sim, ref_qpos=env.ref_qpos, phase=env.phase, terminated=extras["terminated"])
+            if progress_every and (i + 1) % progress_every == 0:
+                print(f"[play] step {i + 1}/{env.max_episode_length} ({time.time() - t0:.1f} s)", flush=True)
+    env.sim.check_overflow()
+    return rec.finish()
+
+
+def write_outputs(env, r, out: Path, video: bool, snapshots: int):
+    from standup.eval import metrics as M
+    from standup.eval import plots
+
+    out.mkdir(parents=True, exist_ok=True)
+    met = M.compute_metrics(r)
+    M.write_metrics_json(met, out / "metrics.json")
+    r.save(out)
+    written = [out / "metrics.json", out / "rollout.npz", *plots.plot_all(r, out)]
+    if video or snapshots:
+        from standup.eval.render import RenderUnavailable, render_snapshots, render_video
+
+        q = r.qpos[:, 0]
+        try:
+            if snapshots:
+                times = [r.t[-1] * k / (snapshots - 1) for k in range(snapshots)]
+                written.append(render_snapshots(env.mj_model, q, times, out / "snapshots.png", dt=r.dt))
+            if video:
+                written.append(render_video(env.mj_model, q, out / "standup.mp4", dt=r.dt))
+        except RenderUnavailable as e:
+            print(f"[play] no video/snapshots: {e}", flush=True)
+    return met, written
+
+
+def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", noise_q=None, noise_qd=None,
+        video=True, snapshots=6, label=None, **overrides) -> dict:
+    from standup.envs.standup_env import StandUpEnv
+
+    ckpt, cfg_path = checkpoint_and_config(checkpoint)
+    task = build_task(cfg_path, overrides)
+    if noise == "none":
+        q, qd, frames = 0.0, 0.0, 1
+    elif noise == "train":  # the strongest training reset noise (end of the soft curriculum)
+        q, qd, frames = 0.030, 0.100, 6
+    else:
+        raise ValueError(f"noise must be 'none' or 'train' (or give noise_q=, noise_qd=), got {noise!r}")
+    q = q if noise_q is None else float(noise_q)
+    qd = qd if noise_qd is None else float(noise_qd)
+    if noise_q is not None or noise_qd is not None:
+        frames = 6
+    set_reset_noise(task, q, qd, frames)
+    label = label or f"{task.task_name}@{task.env.floor.name}"
+    out = Path(out or Path("logs") / "play" / f"{ckpt.stem}_{task.env.floor.name}_{time.strftime('%Y%m%d_%H%M%S')}")
+    env = StandUpEnv(task.env, num_envs=int(num_envs), device=device)
+    policy = load_policy(env, task, ckpt)
+    print(f"[play] {ckpt} task={task.task_name} floor={task.env.floor.name} motion={env.motion.source} "
+          f"worlds={env.num_envs} noise_q={q} noise_qd={qd} device={env.device}", flush=True)
+    r = rollout(env, policy, label)
+    met, written = write_outputs(env, r, out, video=video and r.num_worlds >= 1, snapshots=snapshots)
+    summary = {k: met[k] for k in met if not isinstance(met[k], (list, dict))}
+    print(json.dumps(summary, indent=1, default=str))
+    print("[play] wrote " + ", ".join(str(p) for p in written), flush=True)
+    return met

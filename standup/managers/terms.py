@@ -1,0 +1,100 @@
+"""Term configs and the term registry.
+
+A term is a plain function ``f(env, **params) -> Tensor`` (event terms also take a reset mask).
+Its config names it by string, so configs serialize to YAML and every weight and parameter can
+be overridden from the Hydra command line (``env.rewards.pose.weight=3``).
+
+Names resolve through the registry (``@register("reward")``) or as ``"package.module:function"``
+for user terms that live outside standup.
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+KINDS = ("observation", "reward", "termination", "event", "curriculum")
+_REGISTRY: dict[str, dict[str, Callable]] = {k: {} for k in KINDS}
+_TERM_MODULES = {
+    "observation": "standup.mdp.observations",
+    "reward": "standup.mdp.rewards",
+    "termination": "standup.mdp.terminations",
+    "event": "standup.mdp.events",
+    "curriculum": "standup.mdp.curriculum",
+}
+
+
+def register(kind: str, name: str | None = None):
+    """Decorator: make ``func`` available to configs as ``name`` (default: the function's name)."""
+    if kind not in KINDS:
+        raise ValueError(f"unknown term kind {kind!r}; kinds: {KINDS}")
+
+    def deco(func):
+        key = name or func.__name__
+        if key in _REGISTRY[kind] and _REGISTRY[kind][key] is not func:
+            raise ValueError(f"{kind} term {key!r} registered twice")
+        _REGISTRY[kind][key] = func
+        return func
+
+    return deco
+
+
+def resolve(kind: str, name: str) -> Callable:
+    """Look a term function up by registered name or ``module:function`` path."""
+    if ":" in name:
+        mod, _, attr = name.partition(":")
+        try:
+            return getattr(importlib.import_module(mod), attr)
+        except (ImportError, AttributeError) as e:
+            raise KeyError(f"{kind} term {name!r} could not be imported: {e}") from e
+    importlib.import_module(_TERM_MODULES[kind])  # registers the built-in terms
+    table = _REGISTRY[kind]
+    if name not in table:
+        close = difflib.get_close_matches(name, table, n=3)
+        hint = f" Did you mean {close}?" if close else ""
+        raise KeyError(f"unknown {kind} term {name!r}.{hint} Known {kind} terms: {sorted(table)}")
+    return table[name]
+
+
+def registered(kind: str) -> list[str]:
+    importlib.import_module(_TERM_MODULES[kind])
+    return sorted(_REGISTRY[kind])
+
+
+@dataclass
+class TermCfg:
+    """A term: registered function name + keyword parameters."""
+
+    func: str = "???"
+    params: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class RewardTermCfg(TermCfg):
+    weight: float = 1.0
+    # Phase gate (paper Eq. for w_t): None, "track" (w_track = 1 - 0.5 w_t) or "stand" (w_t).
+    gate: str | None = None
+
+
+@dataclass
+class TerminationTermCfg(TermCfg):
+    time_out: bool = False  # a time limit (bootstrapped by PPO), not a failure
+
+
+@dataclass
+class EventTermCfg(TermCfg):
+    mode: str = "reset"  # only "reset" events exist in this task
+
+
+@dataclass
+class CurriculumTermCfg(TermCfg):
+    pass
+
+
+def call(func: Callable, env, params: dict, *args):
+    try:
+        return func(env, *args, **params)
+    except TypeError as e:
+        raise TypeError(f"term {getattr(func, '__name__', func)} called with params {sorted(params)}: {e}") from e

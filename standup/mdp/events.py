@@ -1,0 +1,31 @@
+"""Reset events (paper, Sec. II-B). Each writes the staging state ``env.reset_qpos``/``env.reset_qvel``
+(all worlds; the env commits it only where ``mask`` is set)."""
+
+from __future__ import annotations
+
+import torch
+
+from standup.managers.terms import register
+
+
+@register("event")
+def reset_to_reference(env, mask: torch.Tensor, start_frames: int = 6):
+    """Start from a reference frame drawn uniformly from the first ``start_frames`` frames."""
+    frames = torch.randint(0, start_frames, (env.num_envs,), device=env.device)
+    env.start_frame = torch.where(mask, frames, env.start_frame)
+    env.reset_qpos[:] = env.motion_qpos[env.start_frame]
+    env.reset_qvel[:] = env.motion_qvel[env.start_frame]
+
+
+@register("event")
+def joint_position_noise(env, mask: torch.Tensor, std: float = 0.005):
+    """Gaussian noise N(0, std^2) [rad] on the 29 joint positions."""
+    if std > 0:
+        env.reset_qpos[:, 7:] += std * torch.randn_like(env.reset_qpos[:, 7:])
+
+
+@register("event")
+def velocity_noise(env, mask: torch.Tensor, std: float = 0.005):
+    """Gaussian noise N(0, std^2) on every generalised velocity (root and joints)."""
+    if std > 0:
+        env.reset_qvel += std * torch.randn_like(env.reset_qvel)

@@ -1,0 +1,91 @@
+"""Training glue: AgentCfg -> rsl_rl's config dict, a runner with atomic, resumable checkpoints."""
+
+from __future__ import annotations
+
+import glob
+import os
+import re
+from pathlib import Path
+
+import torch
+from rsl_rl.runners import OnPolicyRunner
+
+from standup.config import AgentCfg
+
+CKPT_RE = re.compile(r"model_(\d+)\.pt$")
+
+
+def rsl_rl_cfg(agent: AgentCfg, logger: str = "tensorboard", wandb_project: str = "standup", run_name: str = "") -> dict:
+    """The dict rsl_rl 5.x's OnPolicyRunner reads."""
+    model = {
+        "class_name": "rsl_rl.models.MLPModel",
+        "hidden_dims": list(agent.hidden_dims),
+        "activation": agent.activation,
+        "obs_normalization": agent.obs_normalization,
+    }
+    actor = dict(model, distribution_cfg={"class_name": "GaussianDistribution", "init_std": agent.init_noise_std})
+    if logger == "wandb":
+        log = {"class_name": "WandbLogWriter", "project_name": wandb_project}
+    elif logger == "tensorboard":
+        log = "tensorboard"
+    else:
+        raise ValueError(f"logger must be 'tensorboard' or 'wandb', got {logger!r}")
+    return {
+        "num_steps_per_env": agent.num_steps_per_env,
+        "save_interval": agent.save_interval,
+        "obs_groups": {"actor": ["policy"], "critic": ["policy"]},
+        "logger": log,
+        "run_name": run_name,
+        "check_for_nan": True,
+        "actor": actor,
+        "critic": dict(model),
+        "algorithm": {
+            "class_name": "rsl_rl.algorithms.PPO",
+            "num_learning_epochs": agent.num_learning_epochs,
+            "num_mini_batches": agent.num_mini_batches,
+            "clip_param": agent.clip_param,
+            "gamma": agent.gamma,
+            "lam": agent.lam,
+            "value_loss_coef": agent.value_loss_coef,
+            "entropy_coef": agent.entropy_coef,
+            "learning_rate": agent.learning_rate,
+            "max_grad_norm": agent.max_grad_norm,
+            "schedule": agent.schedule,
+            "desired_kl": agent.desired_kl,
+        },
+    }
+
+
+class StandUpRunner(OnPolicyRunner):
+    """OnPolicyRunner whose checkpoints are written atomically and carry the env's curriculum state."""
+
+    def save(self, path: str, infos: dict | None = None) -> None:
+        infos = dict(infos or {})
+        if hasattr(self.env, "state_dict"):
+            infos["env_state"] = self.env.state_dict()
+        saved = self.alg.save()
+        saved["iter"] = self.current_learning_iteration
+        saved["infos"] = infos
+        tmp = f"{path}.tmp{os.getpid()}"
+        torch.save(saved, tmp)
+        os.replace(tmp, path)  # a killed run never leaves a half-written checkpoint
+        self.logger.save_model(path, self.current_learning_iteration)
+
+    def resume(self, path: str) -> None:
+        """Continue a run: weights, optimiser, normaliser, iteration counter and curriculum progress."""
+        infos = self.load(path, map_location=self.device) or {}
+        self.current_learning_iteration += 1  # the saved iteration was completed
+        if hasattr(self.env, "load_state_dict") and "env_state" in infos:
+            self.env.load_state_dict(infos["env_state"])
+
+    def init_from(self, path: str) -> None:
+        """Fine-tuning start: actor, critic and observation normalisers; fresh optimiser and counter."""
+        self.load(path, load_cfg={"actor": True, "critic": True, "optimizer": False, "iteration": False},
+                  map_location=self.device)
+
+
+def latest_checkpoint(run_dir: str | Path) -> Path:
+    files = [f for f in glob.glob(os.path.join(str(run_dir), "model_*.pt")) if CKPT_RE.search(f)]
+    if not files:
+        raise FileNotFoundError(f"no checkpoint model_<iter>.pt in {run_dir}")
+    return Path(max(files, key=lambda f: int(CKPT_RE.search(f).group(1))))

@@ -1,0 +1,32 @@
+"""Task configs: the paper's MDP written as term tables.
+
+``register_configs()`` puts every task into Hydra's ConfigStore (group ``task``), so that
+``python tools/train.py task=g1_soft`` selects one and ``env.rewards.pose.weight=3`` reaches
+any term. Nothing happens on import.
+"""
+
+from __future__ import annotations
+
+from tasks.ablation_track_only import ablation_track_only
+from tasks.g1_hard import g1_hard
+from tasks.g1_soft import g1_soft
+
+TASKS = {"g1_hard": g1_hard, "g1_soft": g1_soft, "ablation_track_only": ablation_track_only}
+
+
+def make_task(name: str):
+    if name not in TASKS:
+        raise KeyError(f"unknown task {name!r}; known tasks: {sorted(TASKS)}")
+    return TASKS[name]()
+
+
+def register_configs():
+    from hydra.core.config_store import ConfigStore
+    from omegaconf import OmegaConf
+
+    cs = ConfigStore.instance()
+    for name, make in TASKS.items():
+        # stored untyped so the task merges into the root beside motion/device/seed; the TaskCfg
+        # schema is applied again (with type checks) when train/play build the task from it
+        node = OmegaConf.to_container(OmegaConf.structured(make()))
+        cs.store(group="task", name=name, node=node, package="_global_")

@@ -1,0 +1,85 @@
+"""The paper's tables as term configs, shared by the tasks (paper, Sec. II and Table I)."""
+
+from __future__ import annotations
+
+from standup.config import ObservationGroupCfg
+from standup.managers.terms import CurriculumTermCfg, EventTermCfg, RewardTermCfg, TermCfg, TerminationTermCfg
+
+T = TermCfg
+R = RewardTermCfg
+
+
+def observations() -> dict:
+    """o_t = [q_{2:}, qdot, q_ref_{2:}, qdot_ref, e_q, e_qdot, e_stand, phi, a_{t-1}] for actor and critic."""
+    terms = {
+        "qpos": T("base_qpos"),
+        "qvel": T("base_qvel"),
+        "ref_qpos": T("ref_qpos"),
+        "ref_qvel": T("ref_qvel"),
+        "joint_pos_error": T("joint_pos_error"),
+        "joint_vel_error": T("joint_vel_error"),
+        "stand_pose_error": T("stand_pose_error"),
+        "phase": T("phase"),
+        "last_action": T("last_action"),
+    }
+    return {"policy": ObservationGroupCfg(terms=terms)}
+
+
+def tracking_rewards(gate: str | None = "track") -> dict:
+    """Reference-tracking rewards (Table I, top), weight, kernel scale."""
+    return {
+        "pose": R("joint_pos_tracking", {"scale": 4.0}, weight=2.0, gate=gate),
+        "vel": R("joint_vel_tracking", {"scale": 0.03}, weight=0.7, gate=gate),
+        "root_xy": R("root_xy_tracking", {"scale": 2.0}, weight=0.2, gate=gate),
+        "height": R("pelvis_height_tracking", {"scale": 10.0}, weight=1.0, gate=gate),
+        "orientation": R("root_orientation_tracking", {"scale": 1.0}, weight=0.5, gate=gate),
+    }
+
+
+def standing_rewards() -> dict:
+    """Standing rewards, phase > 0.65, gated by w_t (Table I, middle)."""
+    return {
+        "stand_pose": R("stand_pose", {"scale": 5.0}, weight=2.0, gate="stand"),
+        "upright": R("uprightness", weight=2.0, gate="stand"),
+        "stand_height": R("stand_height", {"scale": 20.0}, weight=1.5, gate="stand"),
+    }
+
+
+def regularisation() -> dict:
+    """Constant 0.2 and the regularisation penalties (Table I, bottom)."""
+    return {
+        "alive": R("constant", weight=0.2),
+        "foot_slip": R("foot_slip", weight=-0.15),
+        "action": R("action_l2", weight=-0.002),
+        "action_smoothness": R("action_rate_l2", weight=-0.005),
+    }
+
+
+def full_reward() -> dict:
+    """r_t = w_track r_track + w_t r_final + 0.2 - 0.15 p_slip - 0.002 p_ctrl - 0.005 p_smooth."""
+    return {**tracking_rewards("track"), **standing_rewards(), **regularisation()}
+
+
+def terminations() -> dict:
+    return {
+        "nonfinite": TerminationTermCfg("nonfinite_state"),
+        "pelvis_height": TerminationTermCfg("pelvis_height_out_of_range", {"min_height": -0.1, "max_height": 1.8}),
+        "time_out": TerminationTermCfg("time_out", time_out=True),
+    }
+
+
+def reset_events(std_q: float = 0.005, std_qd: float = 0.005) -> dict:
+    """Start frame from the first 6 reference frames; Gaussian noise on joint positions and all velocities."""
+    return {
+        "start_frame": EventTermCfg("reset_to_reference", {"start_frames": 6}),
+        "joint_noise": EventTermCfg("joint_position_noise", {"std": std_q}),
+        "velocity_noise": EventTermCfg("velocity_noise", {"std": std_qd}),
+    }
+
+
+def reset_noise_curriculum() -> dict:
+    """sigma_q(p) = 0.005 + p (0.030 - 0.005), sigma_qdot(p) = 0.005 + p (0.100 - 0.005)."""
+    return {
+        "joint_noise": CurriculumTermCfg("linear_param", {"term": "joint_noise", "param": "std", "start": 0.005, "end": 0.030}),
+        "velocity_noise": CurriculumTermCfg("linear_param", {"term": "velocity_noise", "param": "std", "start": 0.005, "end": 0.100}),
+    }

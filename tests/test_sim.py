@@ -1,0 +1,114 @@
+"""Physics layer: MuJoCo Warp vs plain CPU MuJoCo, floor parameters on every contact, overflow."""
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+
+from standup.sim import floor, scene
+from standup.sim.warp_sim import ContactOverflowError, WarpSim
+
+
+def lying_state(m, seed=0, noise=0.05):
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.key("fallen").id)
+    rng = np.random.default_rng(seed)
+    d.qpos[7:] += noise * rng.standard_normal(m.nu)
+    d.ctrl[:] = np.clip(d.qpos[7:], m.actuator_ctrlrange[:, 0], m.actuator_ctrlrange[:, 1])
+    mujoco.mj_forward(m, d)
+    return d
+
+
+@pytest.mark.parametrize("preset", ["hard", "soft"])
+def test_warp_matches_cpu_mujoco_from_lying_state(preset):
+    """Same model, same lying state, 0.2 s (100 steps): float32 MuJoCo Warp tracks float64 MuJoCo."""
+    m = scene.build_model(floor.preset(preset))
+    d = lying_state(m)
+    n = 2
+    sim = WarpSim(m, n, device="cpu", substeps=10)
+    ids = torch.arange(n)
+    sim.set_state(ids, torch.tensor(d.qpos).repeat(n, 1), torch.tensor(d.qvel).repeat(n, 1), torch.tensor(d.ctrl).repeat(n, 1))
+    errs = []
+    for _ in range(10):
+        sim.step()
+        for _ in range(10):
+            mujoco.mj_step(m, d)
+        errs.append(np.abs(sim.qpos[0].numpy() - d.qpos).max())
+    sim.check_overflow()
+    # both worlds identical, and both close to CPU MuJoCo; the body has moved (not a trivial comparison)
+    assert torch.equal(sim.qpos[0], sim.qpos[1])
+    moved = np.abs(d.qpos - m.key("fallen").qpos).max()
+    assert moved > 1e-3
+    assert max(errs) < 2e-3, f"max |qpos_warp - qpos_cpu| over 0.2 s = {max(errs):.2e}"
+    assert int(sim.contacts_per_world()[0]) == d.ncon
+
+
+@pytest.mark.parametrize("preset", ["hard", "soft"])
+def test_floor_parameters_govern_every_floor_contact(preset):
+    """Every robot-floor contact (feet included) carries the floor's solref/solimp, lying and standing."""
+    f = floor.preset(preset)
+    m = scene.build_model(f)
+    idx = scene.RobotIndex.from_model(m)
+    d = mujoco.MjData(m)
+    feet_seen = 0
+    for key in ("fallen", "stand"):
+        mujoco.mj_resetDataKeyframe(m, d, m.key(key).id)
+        d.qpos[2] -= 0.005  # press into the floor so every supporting geom is in contact
+        mujoco.mj_forward(m, d)
+        fc = scene.floor_contacts(m, d, idx.floor_geom)
+        assert len(fc) > 0
+        for i in fc:
+            c = d.contact[i]
+            np.testing.assert_allclose(c.solref, f.solref)
+            np.testing.assert_allclose(c.solimp, f.solimp)
+            np.testing.assert_allclose(c.friction[0], f.friction[0])
+            feet_seen += int(c.geom[0] in idx.foot_geoms or c.geom[1] in idx.foot_geoms)
+    assert feet_seen >= 4
+
+
+def test_floor_priority_must_exceed_robot_geoms():
+    f = floor.hard()
+    f.priority = 0
+    with pytest.raises(ValueError, match="priority"):
+        scene.build_model(f)
+
+
+def test_bad_floor_parameters_are_rejected():
+    with pytest.raises(ValueError, match="solimp"):
+        floor.FloorCfg(solimp=[0.9, 1.2, 0.001])
+    with pytest.raises(ValueError, match="solref"):
+        floor.FloorCfg(solref=[0.02])
+    with pytest.raises(KeyError, match="unknown floor preset"):
+        floor.preset("mud")
+
+
+def test_contact_overflow_is_detected():
+    """Buffers too small for a lying G1: the run must refuse to continue, not drop contacts silently."""
+    m = scene.build_model(floor.hard())
+    d = lying_state(m)
+    sim = WarpSim(m, 2, device="cpu", substeps=2, nconmax=1, njmax=400)
+    sim.set_state(torch.arange(2), torch.tensor(d.qpos).repeat(2, 1), torch.tensor(d.qvel).repeat(2, 1))
+    d.qpos[2] -= 0.01
+    sim.qpos[:] = torch.tensor(d.qpos, dtype=sim.qpos.dtype)
+    sim.step()
+    with pytest.raises(ContactOverflowError, match="nconmax"):
+        sim.check_overflow()
+
+
+def test_per_world_floor_solref():
+    """Expanded model fields give each world its own floor: the soft world sinks deeper."""
+    m = scene.build_model(floor.hard())
+    idx = scene.RobotIndex.from_model(m)
+    sim = WarpSim(m, 2, device="cpu", substeps=25, per_world_fields=("geom_solref", "geom_solimp"))
+    solref = sim.model_field("geom_solref")
+    solimp = sim.model_field("geom_solimp")
+    assert solref.shape[0] == 2
+    solref[1, idx.floor_geom] = torch.tensor(floor.soft().solref)
+    solimp[1, idx.floor_geom] = torch.tensor(floor.soft().solimp)
+    d = lying_state(m, noise=0.0)
+    sim.set_state(torch.arange(2), torch.tensor(d.qpos).repeat(2, 1), torch.tensor(d.qvel).repeat(2, 1), torch.tensor(d.ctrl).repeat(2, 1))
+    for _ in range(20):  # 1 s
+        sim.step()
+    sim.check_overflow()
+    z = sim.qpos[:, 2]
+    assert z[1] < z[0] - 0.003, f"soft world pelvis {z[1]:.4f} should sit lower than hard {z[0]:.4f}"
