@@ -132,7 +132,6 @@ def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", nois
           f"worlds={env.num_envs} noise_q={q} noise_qd={qd} device={env.device}", flush=True)
     r = rollout(env, policy, label)
     met, written = write_outputs(env, r, out, video=video and r.num_worlds >= 1, snapshots=snapshots)
-    summary = {k: met[k] for k in met if not isinstance(met[k], (list, dict))}
-    print(json.dumps(summary, indent=1, default=str))
+    print(json.dumps({"metrics": met.get("metrics"), "summary": met.get("summary")}, indent=1, default=str))
     print("[play] wrote " + ", ".join(str(p) for p in written), flush=True)
     return met
