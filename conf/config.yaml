@@ -8,7 +8,7 @@ defaults:
 motion: default          # "default", a shipped motion name, or a path to a BONES-SEED .csv / .npz
 device: auto             # auto | cpu | cuda | cuda:N
 seed: 1
-logger: tensorboard      # tensorboard | wandb (offline works: WANDB_MODE=offline)
+logger: tensorboard      # tensorboard | wandb (offline works: WANDB_MODE=offline) | jsonl
 wandb_project: standup
 resume: null             # a run folder: continue from its last checkpoint
 checkpoint_dir: null     # where checkpoints go (default: the Hydra run folder)

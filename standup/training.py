@@ -28,8 +28,10 @@ def rsl_rl_cfg(agent: AgentCfg, logger: str = "tensorboard", wandb_project: str 
         log = {"class_name": "WandbLogWriter", "project_name": wandb_project}
     elif logger == "tensorboard":
         log = "tensorboard"
+    elif logger == "jsonl":
+        log = {"class_name": "standup.logwriter.JsonlLogWriter"}
     else:
-        raise ValueError(f"logger must be 'tensorboard' or 'wandb', got {logger!r}")
+        raise ValueError(f"logger must be 'tensorboard', 'wandb' or 'jsonl', got {logger!r}")
     return {
         "num_steps_per_env": agent.num_steps_per_env,
         "save_interval": agent.save_interval,

@@ -61,13 +61,13 @@ def bench_raw(m, n, steps, device, frame_skip=8):
     return n * steps * frame_skip / dt, float(contacts.mean()), int(contacts.max())
 
 
-def bench_env(task_name, n, steps, device, floor_name):
+def bench_env(task_name, n, steps, device, floor_name, motion="default"):
     """Policy and physics steps/s of StandUpEnv.step with random actions (all terms, resets)."""
     import tasks
     from standup.envs.standup_env import StandUpEnv
 
     task = tasks.make_task(task_name)
-    task.env.motion = "default"
+    task.env.motion = motion
     task.env.floor = floor.preset(floor_name)
     env = StandUpEnv(task.env, num_envs=n, device=device)
     act = torch.zeros(n, env.num_actions, device=env.device)
@@ -83,14 +83,14 @@ def bench_env(task_name, n, steps, device, floor_name):
     return n * steps / dt, env
 
 
-def bench_train(n, iters, device):
+def bench_train(n, iters, device, motion="default"):
     """End-to-end PPO (collection + update) policy steps/s at ``n`` worlds, g1_hard."""
     import tasks
     from standup.envs.standup_env import StandUpEnv
     from standup.training import StandUpRunner, rsl_rl_cfg
 
     task = tasks.make_task("g1_hard")
-    task.env.motion = "default"
+    task.env.motion = motion
     env = StandUpEnv(task.env, num_envs=n, device=device)
     cfg = rsl_rl_cfg(task.agent)
     env.log_interval = task.agent.num_steps_per_env
@@ -125,6 +125,7 @@ def main(argv=None):
     p.add_argument("--train-worlds", type=int, default=8192)
     p.add_argument("--train-iters", type=int, default=3)
     p.add_argument("--device", default="auto")
+    p.add_argument("--motion", default="default")
     a = p.parse_args(argv)
 
     rows = []
@@ -134,13 +135,13 @@ def main(argv=None):
         cpu = bench_cpu_mujoco(m)
         for n in a.worlds:
             raw, c_mean, c_max = bench_raw(m, n, a.steps, a.device)
-            env_rate, env = bench_env("g1_hard", n, a.steps, a.device, fl)
+            env_rate, env = bench_env("g1_hard", n, a.steps, a.device, fl, a.motion)
             device = env.device
             mem = gpu_used_gib(device)
             rows.append((fl, n, raw, env_rate, env_rate * 8 / raw, c_mean, c_max, mem, cpu))
             del env
             print(f"  {fl} {n}: raw {raw:,.0f} phys/s, env {env_rate:,.0f} policy/s", flush=True)
-    train = bench_train(a.train_worlds, a.train_iters, a.device) if a.train_iters > 0 else float("nan")
+    train = bench_train(a.train_worlds, a.train_iters, a.device, a.motion) if a.train_iters > 0 else float("nan")
     dev_name = torch.cuda.get_device_name() if str(device).startswith("cuda") else "cpu"
 
     print(f"\n## standup benchmark on {dev_name} (frame skip 8, lying G1 + 0.1 rad joint noise)\n")

@@ -125,7 +125,8 @@ class StandUpEnv(VecEnv):
         a = actions.clamp(-1.0, 1.0)
         self.prev_actions = self.actions
         self.actions = a
-        ctrl = (self.ref_qpos[:, 7:] + self.cfg.action_scale * a).clamp(self.ctrl_low, self.ctrl_high)
+        self.ref_qpos_at_action = self.ref_qpos[:, 7:]
+        ctrl = (self.ref_qpos_at_action + self.cfg.action_scale * a).clamp(self.ctrl_low, self.ctrl_high)
         self.sim.ctrl[:] = ctrl
         self.sim.step()
         self.episode_length_buf += 1

@@ -30,6 +30,10 @@ if hasattr(wp, "LOG_WARNING"):
 import mujoco_warp as mjw  # noqa: E402
 
 OVERFLOW_NAMES = {int(f): f.name for f in mjw.OverflowType if f.name not in ("NONE", "ALL")}
+# Overflows that drop contacts or constraints (wrong physics). Hitting the solver's iteration
+# limit (ITERATIONS, LS_ITERATIONS) only means a less converged step and is not fatal.
+_T = mjw.OverflowType
+FATAL_OVERFLOW = int(_T.NEFC | _T.NJMAX_NNZ | _T.BROADPHASE | _T.NARROWPHASE | _T.CCD | _T.HFIELD | _T.NVMAX)
 
 
 class ContactOverflowError(RuntimeError):
@@ -197,7 +201,7 @@ class WarpSim:
         The overflow bits are sticky (only ``mjw.reset_data`` clears them; this class never
         calls it), so a periodic check catches every overflow at the cost of one host sync.
         """
-        flags = self.overflow
+        flags = self.overflow & FATAL_OVERFLOW
         if bool((flags != 0).any()):
             worlds = torch.nonzero(flags).flatten()
             bits = _or_all(flags[worlds])

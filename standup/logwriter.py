@@ -1,0 +1,32 @@
+"""A dependency-free rsl_rl log writer: one JSON line per iteration in ``<log_dir>/metrics.jsonl``
+(``logger=jsonl``; for machines without TensorBoard, and for plotting training curves)."""
+
+from __future__ import annotations
+
+import json
+import os
+
+from rsl_rl.utils.log_writer import LogWriter
+
+
+class JsonlLogWriter(LogWriter):
+    def __init__(self, log_dir: str, **_):
+        os.makedirs(log_dir, exist_ok=True)
+        self.path = os.path.join(log_dir, "metrics.jsonl")
+        self._it = None
+        self._row: dict = {}
+
+    def add_scalar(self, tag: str, scalar_value: float, global_step: int) -> None:
+        if self._it is not None and global_step != self._it:
+            self._flush()
+        self._it = global_step
+        self._row[tag] = float(scalar_value)
+
+    def _flush(self):
+        if self._row:
+            with open(self.path, "a") as f:
+                f.write(json.dumps({"iteration": self._it, **self._row}) + "\n")
+        self._row = {}
+
+    def stop(self) -> None:
+        self._flush()

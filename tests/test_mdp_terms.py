@@ -1,0 +1,183 @@
+"""Each MDP term against a hand computation on known states (paper, Table I and Sec. II)."""
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+
+from standup.envs.standup_env import phase_gates
+from standup.managers import RewardManager
+from standup.managers.terms import RewardTermCfg, registered, resolve
+from standup.mdp import curriculum, events, observations as obs, rewards as rw, terminations as term
+
+N = 3
+
+
+def quat_about(axis, angle):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    return np.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) * axis])
+
+
+def fake_env(seed=0):
+    g = torch.Generator().manual_seed(seed)
+    qpos = torch.randn(N, 36, generator=g) * 0.3
+    ref = torch.randn(N, 36, generator=g) * 0.3
+    for q in (qpos, ref):
+        q[:, 3:7] = torch.tensor([1.0, 0, 0, 0])
+    env = SimpleNamespace(
+        num_envs=N, device=torch.device("cpu"),
+        qpos=qpos, qvel=torch.randn(N, 35, generator=g), ref_qpos=ref, ref_qvel=torch.randn(N, 35, generator=g),
+        stand_qpos=torch.randn(36, generator=g) * 0.2, phase=torch.tensor([0.0, 0.5, 1.0]),
+        actions=torch.rand(N, 29, generator=g) * 2 - 1, prev_actions=torch.rand(N, 29, generator=g) * 2 - 1,
+    )
+    env.stand_qpos[2] = 0.78
+    return env
+
+
+def test_tracking_rewards_match_paper_formulas():
+    env = fake_env()
+    e = env.qpos[:, 7:] - env.ref_qpos[:, 7:]
+    torch.testing.assert_close(rw.joint_pos_tracking(env, 4.0), torch.exp(-4 * (e**2).sum(1) / 29))
+    ev = env.qvel[:, 6:] - env.ref_qvel[:, 6:]
+    torch.testing.assert_close(rw.joint_vel_tracking(env, 0.03), torch.exp(-0.03 * (ev**2).sum(1) / 29))
+    exy = env.qpos[:, :2] - env.ref_qpos[:, :2]
+    torch.testing.assert_close(rw.root_xy_tracking(env, 2.0), torch.exp(-2 * (exy**2).sum(1) / 2))
+    dh = env.qpos[:, 2] - env.ref_qpos[:, 2]
+    torch.testing.assert_close(rw.pelvis_height_tracking(env, 10.0), torch.exp(-10 * dh**2))
+
+
+def test_root_orientation_uses_rotation_angle():
+    env = fake_env()
+    for i, angle in enumerate([0.0, 0.3, 1.2]):
+        env.qpos[i, 3:7] = torch.tensor(quat_about([0, 1, 1], angle), dtype=torch.float32)
+        env.ref_qpos[i, 3:7] = torch.tensor([1.0, 0, 0, 0])
+    env.qpos[2, 3:7] *= -1  # q and -q are the same orientation
+    expect = torch.exp(-torch.tensor([0.0, 0.3, 1.2]) ** 2)
+    torch.testing.assert_close(rw.root_orientation_tracking(env, 1.0), expect, atol=1e-5, rtol=1e-5)
+
+
+def test_standing_rewards():
+    env = fake_env()
+    # pelvis upright, upside down, lying on its back (z axis horizontal)
+    env.qpos[0, 3:7] = torch.tensor([1.0, 0, 0, 0])
+    env.qpos[1, 3:7] = torch.tensor(quat_about([1, 0, 0], math.pi), dtype=torch.float32)
+    env.qpos[2, 3:7] = torch.tensor(quat_about([0, 1, 0], math.pi / 2), dtype=torch.float32)
+    torch.testing.assert_close(rw.uprightness(env), torch.tensor([1.0, 0.0, 0.5]), atol=1e-6, rtol=0)
+    e = env.qpos[:, 7:] - env.stand_qpos[7:]
+    torch.testing.assert_close(rw.stand_pose(env, 5.0), torch.exp(-5 * (e**2).mean(1)))
+    torch.testing.assert_close(rw.stand_height(env, 20.0), torch.exp(-20 * (env.qpos[:, 2] - 0.78) ** 2))
+
+
+def test_penalties():
+    env = fake_env()
+    torch.testing.assert_close(rw.action_l2(env), (env.actions**2).mean(1))
+    torch.testing.assert_close(rw.action_rate_l2(env), ((env.actions - env.prev_actions) ** 2).mean(1))
+    v = torch.zeros(N, 2, 3)
+    v[0, 0] = torch.tensor([0.3, 0.4, 9.0])  # |v_xy|^2 = 0.25, vertical ignored
+    v[0, 1] = torch.tensor([1.0, 0.0, 0.0])  # not in contact -> ignored
+    v[1, 1] = torch.tensor([0.0, 2.0, 0.0])
+    env.foot_lin_vel = lambda: v
+    env.foot_contact = lambda: torch.tensor([[True, False], [True, True], [False, False]])
+    torch.testing.assert_close(rw.foot_slip(env), torch.tensor([0.25, 4.0, 0.0]))
+    torch.testing.assert_close(rw.constant(env), torch.ones(N))
+
+
+def test_phase_gates():
+    g = phase_gates(torch.tensor([0.0, 0.65, 0.825, 1.0]), 0.65, 0.35, 0.5)
+    torch.testing.assert_close(g["stand"], torch.tensor([0.0, 0.0, 0.5, 1.0]))
+    torch.testing.assert_close(g["track"], torch.tensor([1.0, 1.0, 0.75, 0.5]))
+
+
+def test_reward_manager_composes_weights_gates_and_guards_nan():
+    env = fake_env()
+    cfg = {
+        "pose": RewardTermCfg("joint_pos_tracking", {"scale": 4.0}, weight=2.0, gate="track"),
+        "up": RewardTermCfg("uprightness", weight=2.0, gate="stand"),
+        "alive": RewardTermCfg("constant", weight=0.2),
+        "action": RewardTermCfg("action_l2", weight=-0.002),
+    }
+    mgr = RewardManager(cfg, env)
+    gates = phase_gates(env.phase, 0.65, 0.35, 0.5)
+    r = mgr.compute(gates)
+    expect = (2.0 * rw.joint_pos_tracking(env) * gates["track"] + 2.0 * rw.uprightness(env) * gates["stand"]
+              + 0.2 - 0.002 * rw.action_l2(env))
+    torch.testing.assert_close(r, expect)
+    mgr.compute(gates)
+    torch.testing.assert_close(mgr.episode_sums["alive"], torch.full((N,), 0.4))
+    done = mgr.reset(torch.tensor([True, False, False]))
+    assert float(done["alive"][0]) == pytest.approx(0.4) and float(done["alive"][1]) == 0.0
+    assert float(mgr.episode_sums["alive"][0]) == 0.0 and float(mgr.episode_sums["alive"][1]) == pytest.approx(0.4)
+    env.actions[1, 0] = float("nan")  # a NaN term value contributes 0 and is counted
+    r = mgr.compute(gates)
+    assert torch.isfinite(r).all() and int(mgr.nan_count) == 1
+
+
+def test_reward_manager_rejects_bad_shapes_and_gates():
+    env = fake_env()
+    with pytest.raises(ValueError, match="gate"):
+        RewardManager({"x": RewardTermCfg("constant", gate="sometimes")}, env)
+    mgr = RewardManager({"x": RewardTermCfg("tests.test_mdp_terms:_bad_shape")}, env)
+    with pytest.raises(ValueError, match="shape"):
+        mgr.compute({})
+
+
+def _bad_shape(env):
+    return torch.zeros(env.num_envs, 2)
+
+
+def test_observation_terms_are_the_paper_vector():
+    env = fake_env()
+    assert obs.base_qpos(env).shape == (N, 34) and obs.ref_qpos(env).shape == (N, 34)
+    torch.testing.assert_close(obs.joint_pos_error(env), env.qpos[:, 7:] - env.ref_qpos[:, 7:])
+    torch.testing.assert_close(obs.stand_pose_error(env), env.qpos[:, 7:] - env.stand_qpos[7:])
+    torch.testing.assert_close(obs.joint_vel_error(env), env.qvel[:, 6:] - env.ref_qvel[:, 6:])
+    total = sum(f(env).reshape(N, -1).shape[1] for f in (
+        obs.base_qpos, obs.base_qvel, obs.ref_qpos, obs.ref_qvel, obs.joint_pos_error, obs.joint_vel_error,
+        obs.stand_pose_error, obs.phase, obs.last_action))
+    assert total == 34 + 35 + 34 + 35 + 29 + 29 + 29 + 1 + 29 == 255
+
+
+def test_terminations():
+    env = fake_env()
+    env.qpos[:, 2] = torch.tensor([0.5, -0.2, 1.9])
+    assert term.pelvis_height_out_of_range(env, -0.1, 1.8).tolist() == [False, True, True]
+    env.qvel[0, 3] = float("inf")
+    env.qpos[1, 10] = float("nan")
+    assert term.nonfinite_state(env).tolist() == [True, True, False]
+    env.episode_length_buf, env.max_episode_length = torch.tensor([0, 669, 670]), 670
+    assert term.time_out(env).tolist() == [False, False, True]
+
+
+def test_reset_events_sample_start_frames_and_noise():
+    n = 4000
+    env = SimpleNamespace(num_envs=n, device=torch.device("cpu"), start_frame=torch.full((n,), 9),
+                          motion_qpos=torch.arange(10).float()[:, None].repeat(1, 36),
+                          motion_qvel=torch.zeros(10, 35), reset_qpos=torch.zeros(n, 36), reset_qvel=torch.zeros(n, 35))
+    mask = torch.arange(n) % 2 == 0
+    events.reset_to_reference(env, mask, start_frames=6)
+    assert set(env.start_frame[mask].tolist()) == set(range(6))
+    assert (env.start_frame[~mask] == 9).all()  # untouched worlds keep their frame
+    events.joint_position_noise(env, mask, std=0.03)
+    events.velocity_noise(env, mask, std=0.1)
+    noise_q = env.reset_qpos[:, 7:] - env.motion_qpos[env.start_frame.clamp(max=9)][:, 7:]
+    assert float(noise_q.std()) == pytest.approx(0.03, rel=0.05)
+    assert float(env.reset_qvel.std()) == pytest.approx(0.1, rel=0.05)
+    assert (env.reset_qpos[:, :7] == env.motion_qpos[env.start_frame.clamp(max=9)][:, :7]).all()  # root untouched
+
+
+def test_curriculum_is_linear_in_progress():
+    cfg = SimpleNamespace(events={"joint_noise": SimpleNamespace(params={"std": 0.0})})
+    for p, expect in [(0.0, 0.005), (0.5, 0.0175), (1.0, 0.030)]:
+        env = SimpleNamespace(cfg=cfg, training_progress=lambda p=p: p)
+        v = curriculum.linear_param(env, "joint_noise", "std", 0.005, 0.030)
+        assert v == pytest.approx(expect) and cfg.events["joint_noise"].params["std"] == pytest.approx(expect)
+
+
+def test_unknown_terms_name_the_problem():
+    with pytest.raises(KeyError, match="Did you mean.*joint_pos_tracking"):
+        resolve("reward", "joint_pos_trackin")
+    with pytest.raises(KeyError, match="could not be imported"):
+        resolve("reward", "nowhere.module:func")
+    assert "foot_slip" in registered("reward") and "phase" in registered("observation")

@@ -1,0 +1,51 @@
+"""The main job on a fresh clone, on the embedded default motion.
+
+With a CUDA GPU: train g1_hard, fine-tune g1_soft from it, then evaluate the soft policy
+(metrics, plots, snapshots, video) -- about the wall-clock the README states.
+Without one: replay the shipped g1_soft policy on Warp's CPU device and write the same
+metrics, plots, snapshot strip and video (a few minutes, most of it one-time kernel compilation).
+
+  python tools/quickstart.py            # auto
+  python tools/quickstart.py --cpu      # force the replay path
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+
+def sh(*args):
+    print("+ " + " ".join(args), flush=True)
+    subprocess.run([sys.executable, *args], cwd=ROOT, check=True)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--cpu", action="store_true", help="replay the shipped policy even if a GPU is present")
+    p.add_argument("--out", default="logs/quickstart")
+    a = p.parse_args(argv)
+
+    from standup.sim.warp_sim import resolve_device
+
+    gpu = resolve_device("auto").startswith("cuda") and not a.cpu
+    out = Path(a.out)
+    if gpu:
+        hard, soft = out / "g1_hard", out / "g1_soft"
+        sh("tools/train.py", "task=g1_hard", f"checkpoint_dir={hard}")
+        sh("tools/train.py", "task=g1_soft", f"checkpoint_dir={soft}", f"init_checkpoint={hard}")
+        sh("tools/play.py", f"checkpoint={soft}", f"out={out / 'play_soft'}")
+    else:
+        print("[quickstart] no CUDA GPU: replaying the shipped g1_soft policy on the CPU "
+              "(training needs a GPU; see README)", flush=True)
+        sh("tools/play.py", "device=cpu", f"out={out / 'play_soft'}")
+    print(f"[quickstart] done: see {out}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
