@@ -17,6 +17,9 @@ class JsonlLogWriter(LogWriter):
         self._row: dict = {}
 
     def add_scalar(self, tag: str, scalar_value: float, global_step: int) -> None:
+        if tag.endswith("/time"):  # rsl_rl repeats some curves against wall-clock seconds: keep one row per iteration
+            self._row[tag.replace("/time", "/wall_time")] = float(global_step)
+            return
         if self._it is not None and global_step != self._it:
             self._flush()
         self._it = global_step

@@ -71,6 +71,7 @@ def run(cfg: DictConfig) -> Path:
 
     train_cfg = rsl_rl_cfg(agent, logger=cfg.logger, wandb_project=cfg.wandb_project, run_name=task.task_name)
     OmegaConf.save(cfg, log_dir / "config.yaml", resolve=True)  # the resolved config beside the checkpoints
+    env.stagger_episodes()
     runner = StandUpRunner(env, train_cfg, log_dir=str(log_dir), device=str(env.device))
     if ckpt is not None:
         runner.resume(str(ckpt))

@@ -146,7 +146,7 @@ def test_terminations():
     env.qvel[0, 3] = float("inf")
     env.qpos[1, 10] = float("nan")
     assert term.nonfinite_state(env).tolist() == [True, True, False]
-    env.episode_length_buf, env.max_episode_length = torch.tensor([0, 669, 670]), 670
+    env.episode_length_buf, env.episode_horizon = torch.tensor([0, 669, 670]), torch.tensor([670, 670, 670])
     assert term.time_out(env).tolist() == [False, False, True]
 
 

@@ -71,6 +71,10 @@ class StandUpEnv(VecEnv):
         self.training_horizon = 0  # env steps over which curriculum progress goes 0 -> 1 (set by the trainer)
         self.log_interval = cfg.sim.overflow_check_interval
         self.auto_reset = True  # evaluation turns this off to record the state at termination
+        # Per-world time limit. The first training episodes end at random times so that the worlds
+        # spread over the motion's phases (otherwise every rollout would see one 24-step slice of
+        # the reference); after their first reset every world runs the full episode.
+        self.episode_horizon = torch.full((n,), self.max_episode_length, dtype=torch.long, device=dev)
         self._update_reference()
 
         self.curriculum_manager = CurriculumManager(cfg.curriculum, self)
@@ -160,9 +164,15 @@ class StandUpEnv(VecEnv):
         hold = self.reset_qpos[:, 7:].clamp(self.ctrl_low, self.ctrl_high)
         self.sim.ctrl[:] = torch.where(m2, hold, self.sim.ctrl)
         self.episode_length_buf.masked_fill_(mask, 0)
+        self.episode_horizon.masked_fill_(mask, self.max_episode_length)
         self.actions.masked_fill_(m2, 0.0)
         self.prev_actions.masked_fill_(m2, 0.0)
         self._update_reference()
+
+    def stagger_episodes(self, generator: torch.Generator | None = None):
+        """Give every world's *current* episode a random time limit in [1, max_episode_length]."""
+        self.episode_horizon = torch.randint(1, self.max_episode_length + 1, (self.num_envs,), device=self.device,
+                                             generator=generator)
 
     def reset(self):
         """Reset every world (used by evaluation; training resets worlds as they finish)."""

@@ -21,5 +21,6 @@ def pelvis_height_out_of_range(env, min_height: float = -0.1, max_height: float 
 
 @register("termination")
 def time_out(env) -> torch.Tensor:
-    """Episode length reached: reference duration + the standing interval."""
-    return env.episode_length_buf >= env.max_episode_length
+    """Episode length reached: reference duration + the standing interval (``env.episode_horizon``,
+    shorter only for the first, staggered training episodes)."""
+    return env.episode_length_buf >= env.episode_horizon

@@ -53,6 +53,8 @@ def add_floor(spec: mujoco.MjSpec, floor: FloorCfg, condim: int = 3) -> mujoco.M
 def build_spec(floor: FloorCfg, xml_path: str | Path = G1_XML) -> mujoco.MjSpec:
     spec = mujoco.MjSpec.from_file(str(xml_path))
     add_floor(spec, floor)
+    spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+                     rgb1=[0.75, 0.82, 0.9], rgb2=[0.35, 0.4, 0.48], width=256, height=256)  # visual only
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 720
     return spec

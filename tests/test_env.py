@@ -1,0 +1,83 @@
+"""StandUpEnv on Warp's CPU device: timing of the reference, resets, action clipping, observations."""
+
+import math
+
+import pytest
+import torch
+
+import tasks
+from standup.envs.standup_env import StandUpEnv
+
+N = 3
+
+
+@pytest.fixture(scope="module")
+def env():
+    task = tasks.make_task("g1_hard")
+    task.env.motion = "default"
+    return StandUpEnv(task.env, num_envs=N, device="cpu")
+
+
+def test_episode_length_and_reference_timing(env):
+    dt = env.dt
+    assert dt == pytest.approx(0.016)  # frame skip 8 x 2 ms
+    assert env.max_episode_length == math.ceil(env.motion.duration / dt) + round(2.0 / dt)
+    env.reset()
+    start = env.start_frame.clone()
+    assert (start >= 0).all() and (start < 6).all()
+    for k in range(1, 4):
+        env.step(torch.zeros(N, env.num_actions))
+        expect = (start + round(k * dt * env.motion_fps)).clamp(max=env.num_frames - 1)
+        assert torch.equal(env.ref_index, expect)
+        torch.testing.assert_close(env.phase, expect.float() / (env.num_frames - 1))
+
+
+def test_actions_are_residuals_clipped_to_joint_limits(env):
+    env.reset()
+    big = torch.full((N, env.num_actions), 50.0)
+    env.step(big)
+    assert torch.equal(env.actions, torch.ones(N, env.num_actions))  # clipped to [-1, 1]
+    ctrl = env.sim.ctrl
+    assert (ctrl <= env.ctrl_high + 1e-6).all() and (ctrl >= env.ctrl_low - 1e-6).all()
+    # where the limit is not reached, q_cmd = q_ref + 0.25 a, with the reference of the stepped frame
+    free = (env.ref_qpos_at_action + 0.25 < env.ctrl_high)
+    torch.testing.assert_close(ctrl[free], (env.ref_qpos_at_action + 0.25)[free])
+
+
+def test_masked_reset_only_touches_finished_worlds(env):
+    env.reset()
+    for _ in range(5):
+        env.step(torch.zeros(N, env.num_actions))
+    before = env.qpos.clone()
+    mask = torch.tensor([True, False, False])
+    env._reset(mask)
+    assert torch.equal(env.qpos[1:], before[1:])
+    assert int(env.episode_length_buf[0]) == 0 and int(env.episode_length_buf[1]) == 5
+    torch.testing.assert_close(env.qpos[0, :7], env.motion_qpos[env.start_frame[0], :7])
+
+
+def test_failure_terminates_and_resets(env):
+    env.reset()
+    env.qpos[1, 2] = 2.5  # pelvis above 1.8 m
+    _, rew, done, extras = env.step(torch.zeros(N, env.num_actions))
+    assert done.tolist() == [False, True, False]
+    assert extras["terminated"].tolist() == [False, True, False] and not extras["time_outs"].any()
+    assert int(env.episode_length_buf[1]) == 0 and float(env.qpos[1, 2]) < 0.5
+    assert torch.isfinite(rew).all()
+
+
+def test_time_out_is_reported_for_bootstrapping(env):
+    env.reset()
+    env.episode_length_buf[:] = env.max_episode_length - 1
+    _, _, done, extras = env.step(torch.zeros(N, env.num_actions))
+    assert done.all() and extras["time_outs"].all() and not extras["terminated"].any()
+
+
+def test_observations_are_finite_and_sized(env):
+    env.reset()
+    obs = env.get_observations()
+    assert obs["policy"].shape == (N, 255)
+    assert torch.isfinite(obs["policy"]).all()
+    o = obs["policy"][0]
+    torch.testing.assert_close(o[:34], env.qpos[0, 2:])  # qpos[2:] first
+    assert float(o[34 + 35 + 34 + 35 + 29 * 3]) == pytest.approx(float(env.phase[0]))  # phase before a_{t-1}

@@ -1,0 +1,68 @@
+"""tools/train.py end to end on Warp's CPU device: logs reward terms, writes checkpoints, resumes."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def train(*args, timeout=600):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    cmd = [sys.executable, str(ROOT / "tools" / "train.py"), *args]
+    p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    return p.stdout
+
+
+COMMON = [
+    "device=cpu", "logger=jsonl", "agent.num_envs=4", "agent.num_steps_per_env=6", "agent.save_interval=1",
+    # every world fails its height check at once, so episodes end every step and reward terms get logged
+    "env.terminations.pelvis_height.params.max_height=0.05",
+]
+
+
+def test_train_logs_checkpoints_and_resumes(tmp_path):
+    run = tmp_path / "run"
+    out = train(*COMMON, "agent.max_iterations=2", f"checkpoint_dir={run}", "env.rewards.pose.weight=3.5")
+    assert (run / "model_0.pt").exists() and (run / "model_1.pt").exists()
+    assert not list(run.glob("*.tmp*"))  # atomic writes leave no partial files
+    rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert [r["iteration"] for r in rows] == [0, 1]
+    for name in ("pose", "upright", "foot_slip", "action", "alive"):
+        assert f"Episode_Reward/{name}" in rows[0], sorted(rows[0])
+    assert rows[0]["Episode_Termination/pelvis_height"] > 0
+    saved = (run / "config.yaml").read_text()
+    assert "weight: 3.5" in saved and "task_name: g1_hard" in saved  # the resolved config beside checkpoints
+
+    ck1 = torch.load(run / "model_1.pt", weights_only=False)
+    assert ck1["iter"] == 1 and ck1["infos"]["env_state"]["common_step_counter"] == 12
+
+    out = train(*COMMON, "agent.max_iterations=3", f"resume={run}")
+    assert "resumed" in out and "at iteration 2" in out
+    ck2 = torch.load(run / "model_2.pt", weights_only=False)
+    assert ck2["iter"] == 2
+    assert ck2["infos"]["env_state"]["common_step_counter"] == 18  # the counter went on from 12
+    rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert rows[-1]["iteration"] == 2
+
+
+def test_soft_finetune_starts_from_a_checkpoint_with_curriculum(tmp_path):
+    base = tmp_path / "hard"
+    train(*COMMON, "agent.max_iterations=1", f"checkpoint_dir={base}")
+    soft = tmp_path / "soft"
+    out = train(*COMMON, "task=g1_soft", "agent.max_iterations=2", f"checkpoint_dir={soft}", f"init_checkpoint={base}")
+    assert "initialised from" in out and "floor=soft" in out
+    a = torch.load(base / "model_0.pt", weights_only=False)["actor_state_dict"]
+    b = torch.load(soft / "model_1.pt", weights_only=False)["actor_state_dict"]
+    # normaliser statistics carried over and then updated by the fine-tuning run
+    assert float(b["obs_normalizer.count"]) > float(a["obs_normalizer.count"])
+    rows = [json.loads(line) for line in (soft / "metrics.jsonl").read_text().splitlines()]
+    assert rows[-1]["Curriculum/joint_noise"] == pytest.approx(0.030)
+    assert rows[0]["Curriculum/joint_noise"] == pytest.approx(0.005 + 0.5 * 0.025)
+    assert rows[-1]["Loss/learning_rate"] == pytest.approx(1e-4)
