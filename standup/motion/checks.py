@@ -1,0 +1,107 @@
+"""Sanity checks of a reference motion: kinematics (floor, limits, feet, keyframes) and PD tracking.
+
+Units: [m], [rad], [s]. Both checks run on plain CPU MuJoCo.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from standup.motion.kinematics import body_frames, floor_clearance, robot_collision_geoms
+from standup.motion.motion import Motion
+
+
+def kinematic_report(motion: Motion, model: mujoco.MjModel, weight_bearing_from: float | None = None) -> dict:
+    """Floor clearance, joint-limit excess, keyframe match and (from ``weight_bearing_from`` [s]) the feet.
+
+    Feet: lowest foot point per frame (min over both feet, and the worse of the two feet: max over
+    feet of each foot's lowest point) and the sole tilt (angle between the foot z axis and world z).
+    """
+    from standup.sim.scene import RobotIndex
+    idx = RobotIndex.from_model(model)
+    geoms = list(robot_collision_geoms(model))
+    clear = floor_clearance(model, motion.qpos)
+    low = clear.min(axis=1)
+    t_min, g_min = np.unravel_index(int(np.argmin(clear)), clear.shape)
+    excess = np.maximum(idx.ctrl_low - motion.joint_pos, motion.joint_pos - idx.ctrl_high)
+    rep = {
+        "min_clearance": float(low.min()), "min_clearance_frame": int(t_min),
+        "min_clearance_geom": mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, int(geoms[g_min])),
+        "max_limit_excess": float(excess.max()),
+        "first_joint_err_fallen": float(np.abs(motion.joint_pos[0] - idx.fallen_qpos[7:]).max()),
+        "first_root_err_fallen": float(np.linalg.norm(motion.root_pos[0] - idx.fallen_qpos[:3])),
+        "last_joint_err_stand": float(np.abs(motion.joint_pos[-1] - idx.stand_qpos[7:]).max()),
+        "last_root_z": float(motion.root_pos[-1, 2]),
+    }
+    rep["self_penetration"], rep["self_penetration_frame"], rep["self_penetration_pair"] = \
+        self_penetration(model, motion.qpos)
+    if weight_bearing_from is not None:
+        frames = np.arange(motion.frame_index(weight_bearing_from), motion.num_frames)
+        per_foot = [[geoms.index(g) for g in idx.foot_geoms if model.geom_bodyid[g] == b] for b in idx.foot_bodies]
+        foot_low = np.stack([clear[frames][:, cols].min(axis=1) for cols in per_foot], axis=1)
+        _, mats = body_frames(model, motion.qpos[frames], idx.foot_bodies)
+        tilt = np.arccos(np.clip(mats[:, :, 2, 2], -1, 1))
+        rep.update({"feet_max_lowest": float(foot_low.max()), "feet_min_lowest": float(foot_low.min()),
+                    "feet_max_tilt_deg": float(np.degrees(tilt.max()))})
+    return rep
+
+
+def self_penetration(model: mujoco.MjModel, qpos: np.ndarray) -> tuple[float, int, str]:
+    """Deepest robot-robot contact penetration [m] (>= 0) over the frames, its frame and geom pair."""
+    d = mujoco.MjData(model)
+    worst, frame, pair = 0.0, 0, ""
+    for i, q in enumerate(np.atleast_2d(qpos)):
+        d.qpos[:] = q
+        mujoco.mj_kinematics(model, d)
+        mujoco.mj_collision(model, d)
+        for c in d.contact[:d.ncon]:
+            if model.geom_bodyid[c.geom[0]] and model.geom_bodyid[c.geom[1]] and -c.dist > worst:
+                worst, frame = -float(c.dist), i
+                pair = "/".join(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, int(g)) for g in c.geom)
+    return worst, frame, pair
+
+
+def pd_tracking(motion: Motion, model: mujoco.MjModel | None = None, extra_s: float = 2.0, frame_skip: int = 8,
+                report_every: float = 0.5) -> dict:
+    """Open-loop PD tracking: start at frame 0, ctrl = reference joints (clipped to ctrlrange).
+
+    The reference frame is chosen by elapsed time (``motion.frame_index``) every ``frame_skip``
+    physics steps, for the motion's duration plus ``extra_s`` [s]. Returns pelvis heights [m]
+    every ``report_every`` s, the maximum and final pelvis height and the final uprightness
+    ((pelvis z axis . world z + 1) / 2, 1 = upright).
+    """
+    from standup.sim.floor import hard
+    from standup.sim.scene import RobotIndex, build_model
+    model = build_model(hard()) if model is None else model
+    idx = RobotIndex.from_model(model)
+    d = mujoco.MjData(model)
+    d.qpos[:] = motion.qpos[0]
+    d.qvel[:] = 0.0
+    mujoco.mj_forward(model, d)
+    dt = model.opt.timestep * frame_skip
+    n = int(np.ceil((motion.duration + extra_s) / dt))
+    every = max(1, int(round(report_every / dt)))
+    heights, upright, log = [], [], []
+    for k in range(n + 1):
+        z = float(d.xpos[idx.pelvis_body][2])
+        heights.append(z)
+        upright.append(float((d.xmat[idx.pelvis_body][8] + 1) / 2))
+        if k % every == 0:
+            log.append((round(k * dt, 3), z))
+        if k == n:
+            break
+        d.ctrl[:] = np.clip(motion.joint_pos[motion.frame_index(k * dt)], idx.ctrl_low, idx.ctrl_high)
+        mujoco.mj_step(model, d, nstep=frame_skip)
+    heights = np.array(heights)
+    return {"log": log, "max_pelvis_height": float(heights.max()), "max_at": float(np.argmax(heights) * dt),
+            "final_pelvis_height": float(heights[-1]), "final_uprightness": upright[-1],
+            "ref_final_pelvis_height": float(motion.root_pos[-1, 2]), "sim_time": n * dt}
+
+
+def format_pd(res: dict) -> str:
+    lines = ["t [s]  pelvis z [m]"] + [f"{t:5.2f}  {z:.3f}" for t, z in res["log"]]
+    lines.append(f"max pelvis height {res['max_pelvis_height']:.3f} m at {res['max_at']:.2f} s; final "
+                 f"{res['final_pelvis_height']:.3f} m (reference {res['ref_final_pelvis_height']:.3f} m); "
+                 f"final uprightness {res['final_uprightness']:.3f}")
+    return "\n".join(lines)

@@ -1,0 +1,174 @@
+"""Synthesise a licence-clean G1 stand-up reference from a few key poses (``motions/keyposes_*.yaml``).
+
+Units: lengths [m], times [s], angles in the YAML [deg] (radians inside). The *heading frame* H
+has x = the direction the robot faces once standing (from the head to the feet while lying),
+y = its left, z = up; ``heading_deg`` is the world yaw of H's x axis.
+
+1. Key poses (``standup.motion.keyposes``). ``keyframe: fallen`` is the model's keyframe
+   verbatim. A *floor* pose (sitting) takes its joint angles from the YAML and solves the
+   variables in ``solve`` (root_z, root_pitch, or a joint such as ``shoulder_pitch`` = both sides)
+   by Gauss-Newton on forward kinematics so that every group in ``contacts`` touches the floor
+   (lowest point = 0); its root xy keeps the pelvis sphere where it lay (the pelvis rolls, it
+   does not slide). ``plant_feet`` fixes two flat foot targets ``feet_ahead`` in front of the
+   pelvis sphere; from then on the legs are solved by IK, the root is placed relative to the feet
+   (``root_ahead_of_feet``) and, with ``balance``, moved fore-aft until the centre of mass is over
+   the feet at the stand keyframe's offset. ``keyframe: stand`` is the stand keyframe (joints and
+   root orientation) centred on the planted feet; the feet pivot into its stance while rising.
+2. In between: quintic smoothstep (zero velocity and acceleration at every key pose) of the
+   joints, root position and foot targets, slerp of the orientations; legs by IK once planted.
+3. Per-frame contact projection. Before the feet are planted the trunk (pelvis, hips, back) is
+   put on the floor (its clearance interpolated between key poses) and a limb that would dip
+   below the floor is lifted by its ``limb_fixes`` joint (arms: shoulder pitch, legs: hip
+   pitch). While planted, the root is lifted where a non-foot geom would dip below the floor.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import yaml
+
+from standup.motion.bones import default_model, write_bones_csv
+from standup.motion.keyposes import LEGS, Ctx, blend_targets, joint_var_index, leg_ik, smootherstep, solve_keyposes
+from standup.motion.kinematics import slerp
+
+LIMB_FIXES = (("arms", "elbow"), ("legs", "hip_pitch"))
+
+
+def load_config(path: str | Path) -> dict:
+    """Read a key-pose YAML (see ``motions/keyposes_supine.yaml``)."""
+    with open(path) as f:
+        cfg = yaml.safe_load(f)
+    if not isinstance(cfg, dict) or not isinstance(cfg.get("key_poses"), list) or len(cfg["key_poses"]) < 2:
+        raise ValueError(f"{path}: expected a mapping with a list of at least two 'key_poses'")
+    return cfg
+
+
+def lift_limb(ctx: Ctx, q: np.ndarray, group: str, var: str, touch: bool = False, iters: int = 20) -> np.ndarray:
+    """If ``group`` dips below the floor (or, with ``touch``, is off it), move joint variable ``var``
+    (both sides) until the group just touches the floor."""
+    low = ctx.lowest(q, group)
+    if low >= 0.0 and not touch:
+        return q
+    idx = joint_var_index(ctx.names, var)
+    jid = [ctx.m.actuator_trnid[j, 0] for j, _ in idx]
+    lo, hi = ctx.m.jnt_range[jid, 0], ctx.m.jnt_range[jid, 1]
+
+    def moved(delta):
+        out = q.copy()
+        for (j, sign), a, b in zip(idx, lo, hi):
+            out[7 + j] = np.clip(q[7 + j] + sign * delta, a, b)
+        return out
+
+    delta, eps = 0.0, 1e-5
+    for _ in range(iters):
+        f = ctx.lowest(moved(delta), group)
+        if abs(f) < 1e-7:
+            break
+        df = (ctx.lowest(moved(delta + eps), group) - f) / eps
+        if abs(df) < 1e-6:
+            break
+        delta += float(np.clip(-f / df, -0.1, 0.1))
+    return moved(delta)
+
+
+def floor_frame(ctx: Ctx, q: np.ndarray, trunk_clearance: float, touching=(), fixes=LIMB_FIXES) -> np.ndarray:
+    """Project a pre-planting frame onto the floor: trunk at ``trunk_clearance`` [m], limbs lifted out of
+    it, the limb groups in ``touching`` (on the floor at both ends of the segment) kept on it, and the
+    whole body lowered if nothing touches."""
+    q = q.copy()
+    q[2] += trunk_clearance - ctx.lowest(q, "trunk")
+    for group, var in fixes:
+        q = lift_limb(ctx, q, group, var, touch=group in touching)
+    q[2] -= max(0.0, float(ctx.lowest(q).min()))  # no flight phase: something always touches the floor
+    return q
+
+
+def touching_groups(spec_a: dict, spec_b: dict, planted_b: bool) -> set:
+    """Limb groups on the floor at both ends of a segment (feet count as the 'legs' group)."""
+    def down(spec, planted):
+        g = set(spec.get("contacts", [])) | ({"feet"} if planted else set())
+        return {"legs" if x == "feet" else "arms" if x == "hands" else x for x in g}
+    return down(spec_a, False) & down(spec_b, planted_b)
+
+
+def planted_frame(ctx: Ctx, q: np.ndarray, targets: dict, seed: np.ndarray | None, fixes=LIMB_FIXES) -> np.ndarray:
+    """Legs by IK onto ``targets`` (warm-started from ``seed``), arms lifted out of the floor, and the
+    root lifted if a non-foot geom still dips below it."""
+    q = q.copy()
+    if seed is not None:
+        for side in LEGS:
+            q[ctx.leg_qadr[side]] = seed[ctx.leg_qadr[side]]
+    q = lift_limb(ctx, leg_ik(ctx, q, targets), "arms", dict(fixes).get("arms", "elbow"))
+    lift = -ctx.lowest(q, "nonfoot")
+    if lift > 0:
+        q[2] += lift
+        q = leg_ik(ctx, q, targets)
+    return q
+
+
+def interpolate(qa: np.ndarray, qb: np.ndarray, s: float) -> np.ndarray:
+    """Root position and joints linear in s, root orientation by slerp."""
+    return np.concatenate([(1 - s) * qa[:3] + s * qb[:3], slerp(qa[3:7], qb[3:7], np.array([s]))[0],
+                           (1 - s) * qa[7:] + s * qb[7:]])
+
+
+def frame_times(keys, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Key-pose times [s] (cumulative durations) and the frame times [s] up to the last key's hold."""
+    times = np.cumsum([0.0] + [float(s["duration"]) for s, _, _ in keys[1:]])
+    total = times[-1] + float(keys[-1][0].get("hold", 0.0))
+    return times, np.arange(int(round(total * fps)) + 1) / fps
+
+
+def finish(ctx: Ctx, qpos: np.ndarray, fps: float, max_speed: float = 20.0) -> np.ndarray:
+    """Clip the joints to their ranges and reject a trajectory with a jump (joint speed > max_speed rad/s)."""
+    jid = ctx.m.actuator_trnid[:, 0]
+    qpos[:, 7:] = np.clip(qpos[:, 7:], ctx.m.jnt_range[jid, 0], ctx.m.jnt_range[jid, 1])
+    speed = np.abs(np.diff(qpos[:, 7:], axis=0)) * fps
+    if speed.max() > max_speed:
+        i, j = np.unravel_index(int(np.argmax(speed)), speed.shape)
+        raise ValueError(f"synthesised motion jumps: {ctx.names[j]} moves at {speed[i, j]:.0f} rad/s at frame {i} "
+                         f"({i / fps:.2f} s); adjust the key poses around that time")
+    return qpos
+
+
+def synthesize(cfg: dict, model: mujoco.MjModel | None = None) -> tuple[np.ndarray, dict]:
+    """Key poses -> (T, 36) qpos at ``cfg['fps']`` [Hz], and an info dict (key-pose times [s], poses)."""
+    model = default_model() if model is None else model
+    ctx = Ctx.make(model, float(cfg.get("heading_deg", -90.0)))
+    fps = float(cfg.get("fps", 120))
+    fixes = [tuple(f) for f in cfg.get("limb_fixes", LIMB_FIXES)]
+    keys, plan = solve_keyposes(ctx, cfg)
+    feet = [None if not p else plan.stand_targets if s.get("keyframe") == "stand" else plan.targets for s, _, p in keys]
+    trunk = [ctx.lowest(q, "trunk") for _, q, _ in keys]
+    times, t = frame_times(keys, fps)
+    qpos, seed = np.empty((len(t), model.nq)), None
+    for i, ti in enumerate(t):
+        k = min(int(np.searchsorted(times, ti, side="right")) - 1, len(keys) - 2)
+        (sa, qa, pa), (sb, qb, pb) = keys[k], keys[k + 1]
+        s = float(smootherstep((ti - times[k]) / (times[k + 1] - times[k])))
+        if s in (0.0, 1.0):
+            q = (qa if s == 0.0 else qb).copy()
+        elif pa and pb:
+            q = planted_frame(ctx, interpolate(qa, qb, s), blend_targets(feet[k], feet[k + 1], s), seed, fixes)
+        else:
+            q = floor_frame(ctx, interpolate(qa, qb, s), (1 - s) * trunk[k] + s * trunk[k + 1],
+                            touching_groups(sa, sb, pb), fixes)
+        qpos[i] = seed = q
+    info = {"fps": fps, "key_times": dict(zip([s["name"] for s, _, _ in keys], times.tolist())),
+            "key_qpos": {s["name"]: q.copy() for s, q, _ in keys},
+            "planted_from": float(times[next(i for i, (_, _, p) in enumerate(keys) if p)]),
+            "com_ahead": plan.com_ahead}
+    return finish(ctx, qpos, fps), info
+
+
+def make_motion_file(config: str | Path, out_csv: str | Path, model: mujoco.MjModel | None = None) -> dict:
+    """Synthesise ``config`` and write it to ``out_csv`` in the BONES-SEED layout; returns the info dict."""
+    from standup.sim.scene import RobotIndex
+    model = default_model() if model is None else model
+    qpos, info = synthesize(load_config(config), model)
+    write_bones_csv(out_csv, qpos, RobotIndex.from_model(model).joint_names)
+    info["frames"] = len(qpos)
+    return info

@@ -1,0 +1,200 @@
+"""The project's synthesised default stand-up (motions/default_standup.csv) and its generator."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+from standup.motion import load_motion
+from standup.motion.bones import default_model, joint_column
+from standup.motion.checks import kinematic_report, pd_tracking, self_penetration
+from standup.motion.keyposes import Ctx, expand_joints, foot_poses, gauss_newton, leg_ik, smootherstep, solve_keyposes
+from standup.motion.synth import load_config, make_motion_file, synthesize
+from standup.paths import MOTIONS
+from standup.sim.scene import RobotIndex
+
+CONFIG = MOTIONS / "keyposes_supine.yaml"
+SHIPPED = MOTIONS / "default_standup.csv"
+
+
+@pytest.fixture(scope="module")
+def model():
+    return default_model()
+
+
+@pytest.fixture(scope="module")
+def idx(model):
+    return RobotIndex.from_model(model)
+
+
+@pytest.fixture(scope="module")
+def shipped(model):
+    return load_motion("default", model)
+
+
+@pytest.fixture(scope="module")
+def generated(model):
+    return synthesize(load_config(CONFIG), model)
+
+
+@pytest.fixture(scope="module")
+def report(shipped, generated, model):
+    return kinematic_report(shipped, model, weight_bearing_from=generated[1]["planted_from"])
+
+
+def read_table(path):
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    return rows[0], np.array(rows[1:], dtype=np.float64)
+
+
+# ---------------------------------------------------------------- the shipped file
+
+
+def test_shipped_file_layout(idx):
+    header, table = read_table(SHIPPED)
+    assert header[:7] == ["Frame", "root_translateX", "root_translateY", "root_translateZ",
+                          "root_rotateX", "root_rotateY", "root_rotateZ"]
+    assert header[7:] == [joint_column(j) for j in idx.joint_names]
+    assert np.array_equal(table[:, 0], np.arange(len(table)))
+
+
+def test_shipped_timing(shipped):
+    assert shipped.fps == 120.0
+    assert 6.0 <= shipped.duration <= 9.0
+
+
+def test_starts_on_fallen_and_ends_on_stand(shipped, idx, report):
+    assert report["first_joint_err_fallen"] < 1e-3
+    assert report["first_root_err_fallen"] < 0.01
+    assert report["last_joint_err_stand"] < 1e-3
+    q = shipped.qpos[-1, 3:7]
+    assert min(np.abs(q - idx.stand_qpos[3:7]).max(), np.abs(q + idx.stand_qpos[3:7]).max()) < 1e-4
+    hold = shipped.qpos[-shipped.frame_index(0.9):]
+    assert np.ptp(hold, axis=0).max() < 1e-9  # the stand is held (about 1 s)
+
+
+def test_kinematic_sanity(report, shipped):
+    assert report["max_limit_excess"] <= 1e-9
+    assert report["min_clearance"] >= -0.003
+    assert report["self_penetration"] < 0.01
+    assert np.abs(shipped.joint_vel).max() < 10.0  # no jumps [rad/s]
+
+
+def test_feet_planted_and_flat_while_bearing_weight(report):
+    assert report["feet_min_lowest"] >= -0.003
+    assert report["feet_max_lowest"] <= 0.01  # both feet on the floor
+    assert report["feet_max_tilt_deg"] < 5.0
+
+
+def test_final_root_height_puts_feet_on_floor(shipped, model, idx):
+    assert report_last_foot(shipped, model, idx) == pytest.approx(0.0, abs=0.002)
+
+
+def report_last_foot(motion, model, idx):
+    from standup.motion.kinematics import floor_clearance
+    geoms = list(RobotIndex.from_model(model).robot_geoms)
+    clear = floor_clearance(model, motion.qpos[-1:], geoms)[0]
+    return float(clear[[geoms.index(g) for g in idx.foot_geoms]].min())
+
+
+def test_generator_is_deterministic(tmp_path, model):
+    out = tmp_path / "regen.csv"
+    make_motion_file(CONFIG, out, model)
+    h1, t1 = read_table(SHIPPED)
+    h2, t2 = read_table(out)
+    assert h1 == h2 and t1.shape == t2.shape
+    np.testing.assert_allclose(t2, t1, atol=1e-4)  # cm / deg
+
+
+def test_loader_reads_synth_without_correction(generated, shipped):
+    qpos, _ = generated
+    np.testing.assert_allclose(shipped.qpos[:, 7:], qpos[:, 7:], atol=1e-6)
+    # the loader's grounding moves the root by at most the synthesiser's residual foot tilt (~0.02 mm)
+    np.testing.assert_allclose(shipped.qpos[:, :3], qpos[:, :3], atol=1e-4)
+
+
+# ---------------------------------------------------------------- key poses
+
+
+def test_key_poses_touch_the_floor(model):
+    cfg = load_config(CONFIG)
+    ctx = Ctx.make(model, cfg["heading_deg"])
+    keys, plan = solve_keyposes(ctx, cfg)
+    for spec, q, planted in keys:
+        assert ctx.lowest(q).min() == pytest.approx(0.0, abs=0.002), spec["name"]
+        for group in spec.get("contacts", []):
+            assert ctx.lowest(q, group) == pytest.approx(0.0, abs=0.002), (spec["name"], group)
+        if planted:
+            got = foot_poses(ctx, q)
+            want = plan.stand_targets if spec.get("keyframe") == "stand" else plan.targets
+            for side in got:
+                np.testing.assert_allclose(got[side][0], want[side][0], atol=1e-4)
+        if spec.get("balance"):
+            mid = ctx.to_h((plan.targets["left"][0][:2] + plan.targets["right"][0][:2]) / 2)[0]
+            assert ctx.com_h(q)[0] - mid == pytest.approx(plan.com_ahead, abs=1e-3)
+
+
+def test_unreachable_key_pose_is_an_error(model):
+    cfg = load_config(CONFIG)
+    squat = next(k for k in cfg["key_poses"] if k["name"] == "squat")
+    squat["root_z"] = 0.95  # higher than the legs reach
+    with pytest.raises(ValueError, match="squat"):
+        solve_keyposes(Ctx.make(model, cfg["heading_deg"]), cfg)
+
+
+def test_config_validation(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\n")
+    with pytest.raises(ValueError, match="key_poses"):
+        load_config(bad)
+
+
+# ---------------------------------------------------------------- helpers
+
+
+def test_smootherstep_ends():
+    u = np.linspace(0, 1, 101)
+    s = smootherstep(u)
+    assert s[0] == 0 and s[-1] == 1 and np.all(np.diff(s) >= 0)
+    ds = np.gradient(s, u)
+    assert abs(ds[0]) < 1e-3 and abs(ds[-1]) < 1e-3
+
+
+def test_expand_joints_mirrors_roll_and_yaw(idx):
+    q = expand_joints({"sym_deg": {"hip_roll": 10, "hip_pitch": -30}, "joints_deg": {"waist_yaw_joint": 5}},
+                      np.zeros(29), idx.joint_names)
+    j = {n: i for i, n in enumerate(idx.joint_names)}
+    assert q[j["left_hip_roll_joint"]] == pytest.approx(np.radians(10))
+    assert q[j["right_hip_roll_joint"]] == pytest.approx(np.radians(-10))
+    assert q[j["left_hip_pitch_joint"]] == q[j["right_hip_pitch_joint"]] == pytest.approx(np.radians(-30))
+    assert q[j["waist_yaw_joint"]] == pytest.approx(np.radians(5))
+    with pytest.raises(KeyError):
+        expand_joints({"sym_deg": {"hip_twist": 1}}, np.zeros(29), idx.joint_names)
+
+
+def test_gauss_newton_solves_small_system():
+    x = gauss_newton(lambda v: np.array([v[0] ** 2 - 2.0, v[0] + v[1] - 3.0]), [1.0, 0.0], [0.5, 0.5])
+    np.testing.assert_allclose(x, [np.sqrt(2), 3 - np.sqrt(2)], atol=1e-8)
+
+
+def test_leg_ik_recovers_stand_legs(model, idx):
+    ctx = Ctx.make(model, -90.0)
+    stand = idx.stand_qpos
+    q = stand.copy()
+    q[7:19] += 0.15
+    np.testing.assert_allclose(leg_ik(ctx, q, foot_poses(ctx, stand))[7:19], stand[7:19], atol=1e-7)
+
+
+# ---------------------------------------------------------------- physical plausibility (open-loop PD)
+
+
+def test_pd_tracking_reaches_a_sit(shipped):
+    res = pd_tracking(shipped)
+    heights = np.array([z for _, z in res["log"]])
+    assert np.all(np.isfinite(heights))
+    assert res["max_pelvis_height"] > shipped.qpos[0, 2] + 0.05  # it sits up (pelvis rises off the floor)
+    assert 0.0 <= res["final_uprightness"] <= 1.0
+    assert self_penetration(default_model(), shipped.qpos[::60])[0] < 0.01

@@ -1,0 +1,55 @@
+#!/usr/bin/env python
+"""Convert a BONES-SEED G1 CSV into the project's motion .npz (preconditioned, with velocities).
+
+    python tools/convert_motion.py in.csv out.npz [--fps 120] [--height ground|lift|constant|none]
+
+Prints frames, duration, root height at start and end, the lowest body point over the motion
+before and after the height correction, the final foot clearance, and the joint-limit clipping count.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from standup.motion import MotionFormatError, read_bones_csv  # noqa: E402
+from standup.motion.bones import HEIGHT_MODES  # noqa: E402
+
+
+def summary(info: dict) -> str:
+    return "\n".join([
+        f"frames {info['frames']} at {info['fps']:g} fps, duration {info['duration']:.3f} s",
+        f"root height start {info['root_z_first']:.4f} m, end {info['root_z_last']:.4f} m",
+        f"lowest body point over the motion: {info['min_clearance_before']:+.4f} m before the height correction "
+        f"(frame {info['min_clearance_frame_before']}), {info['min_clearance_after']:+.4f} m after",
+        f"final foot clearance {info['final_foot_clearance_before']:+.4f} m -> "
+        f"{info['final_foot_clearance_after']:+.4f} m (height={info['height_mode']}, "
+        f"dz {info['dz_min']:+.4f}..{info['dz_max']:+.4f} m)",
+        f"joint values clipped to the limits: {info['joint_values_clipped']}",
+    ])
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("csv", type=Path)
+    ap.add_argument("out", type=Path)
+    ap.add_argument("--fps", type=float, default=None, help="frame rate [Hz] (default: the time column, else 120)")
+    ap.add_argument("--height", choices=HEIGHT_MODES, default="ground")
+    ap.add_argument("--root-pos-scale", type=float, default=0.01, help="file units -> m (default 0.01: cm)")
+    args = ap.parse_args(argv)
+    try:
+        motion, info = read_bones_csv(args.csv, fps=args.fps, height=args.height, root_pos_scale=args.root_pos_scale)
+    except (MotionFormatError, FileNotFoundError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    motion.save(args.out)
+    print(f"wrote {args.out}")
+    print(summary(info))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
