@@ -7,11 +7,16 @@ any term. Nothing happens on import.
 
 from __future__ import annotations
 
-from tasks.ablation_track_only import ablation_track_only
+from tasks.ablation_track_only import ablation_track_only, ablation_track_only_soft
 from tasks.g1_hard import g1_hard
 from tasks.g1_soft import g1_soft
 
-TASKS = {"g1_hard": g1_hard, "g1_soft": g1_soft, "ablation_track_only": ablation_track_only}
+TASKS = {
+    "g1_hard": g1_hard,
+    "g1_soft": g1_soft,
+    "ablation_track_only": ablation_track_only,
+    "ablation_track_only_soft": ablation_track_only_soft,
+}
 
 
 def make_task(name: str):

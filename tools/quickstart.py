@@ -41,9 +41,16 @@ def main(argv=None):
         sh("tools/train.py", "task=g1_soft", f"checkpoint_dir={soft}", f"init_checkpoint={hard}")
         sh("tools/play.py", f"checkpoint={soft}", f"out={out / 'play_soft'}")
     else:
-        print("[quickstart] no CUDA GPU: replaying the shipped g1_soft policy on the CPU "
-              "(training needs a GPU; see README)", flush=True)
-        sh("tools/play.py", "device=cpu", f"out={out / 'play_soft'}")
+        from standup.eval.play_job import DEFAULT_POLICY
+
+        if DEFAULT_POLICY.exists():
+            print("[quickstart] no CUDA GPU: replaying the shipped g1_soft policy on the CPU "
+                  "(training needs a GPU; see README)", flush=True)
+            sh("tools/play.py", "device=cpu", "floor=soft", f"out={out / 'play_soft'}")
+        else:
+            print(f"[quickstart] no CUDA GPU and no shipped policy ({DEFAULT_POLICY}): replaying the default "
+                  "reference through the PD actuators alone (the no-policy baseline)", flush=True)
+            sh("tools/play.py", "checkpoint=none", "device=cpu", "floor=soft", f"out={out / 'play_reference_pd'}")
     print(f"[quickstart] done: see {out}", flush=True)
 
 

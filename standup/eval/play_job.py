@@ -30,11 +30,21 @@ def checkpoint_and_config(checkpoint: str | None) -> tuple[Path, Path]:
     raise FileNotFoundError(f"no config for {path}: expected {path.with_suffix('.yaml')} or {path.parent / 'config.yaml'}")
 
 
-def build_task(cfg_path: Path, overrides: dict):
-    """The training-time TaskCfg with play overrides (floor=, motion=, any env.* key)."""
+def build_task(cfg_path: Path | None, overrides: dict, task_name: str = "g1_soft"):
+    """The training-time TaskCfg (or, without a checkpoint, the named task) with play overrides
+    (floor=, motion=, any env.* key)."""
     from standup.train_job import to_task
 
-    cfg = OmegaConf.load(cfg_path)
+    unknown = [k for k in overrides if k not in ("motion", "floor") and not k.startswith("env.")]
+    if unknown:
+        raise KeyError(f"unknown play option(s) {unknown}; see python tools/play.py --help")
+    if cfg_path is None:
+        import tasks
+
+        cfg = OmegaConf.structured(tasks.make_task(task_name))
+        cfg.env.motion = "default"
+    else:
+        cfg = OmegaConf.load(cfg_path)
     if "motion" in overrides:
         cfg.env.motion = overrides["motion"]
     if "floor" in overrides:
@@ -83,15 +93,22 @@ def rollout(env, policy, label: str, progress_every: int = 100):
     return rec.finish()
 
 
-def write_outputs(env, r, out: Path, video: bool, snapshots: int):
+def write_outputs(env, r, out: Path, video: bool, snapshots: int, save_rollout: bool = True, plots: bool = True):
     from standup.eval import metrics as M
-    from standup.eval import plots
 
     out.mkdir(parents=True, exist_ok=True)
     met = M.compute_metrics(r)
     M.write_metrics_json(met, out / "metrics.json")
-    r.save(out)
-    written = [out / "metrics.json", out / "rollout.npz", *plots.plot_all(r, out)]
+    written = [out / "metrics.json"]
+    if save_rollout:
+        written.append(r.save(out))
+    if plots:
+        try:
+            from standup.eval import plots as P
+        except ImportError as e:  # e.g. a GPU image without matplotlib: metrics still count
+            print(f"[play] no plots ({e}); re-plot later with: python tools/replot.py {out}", flush=True)
+        else:
+            written += P.plot_all(r, out)
     if video or snapshots:
         from standup.eval.render import RenderUnavailable, render_snapshots, render_video
 
@@ -107,12 +124,21 @@ def write_outputs(env, r, out: Path, video: bool, snapshots: int):
     return met, written
 
 
+def zero_policy(obs):
+    """No residual: the PD actuators track the reference joints (the open-loop baseline)."""
+    return torch.zeros(obs["policy"].shape[0], 29, device=obs["policy"].device)
+
+
 def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", noise_q=None, noise_qd=None,
-        video=True, snapshots=6, label=None, **overrides) -> dict:
+        video=True, snapshots=6, label=None, save_rollout=None, plots=True, seed=0, task="g1_soft",
+        **overrides) -> dict:
     from standup.envs.standup_env import StandUpEnv
 
-    ckpt, cfg_path = checkpoint_and_config(checkpoint)
-    task = build_task(cfg_path, overrides)
+    if str(checkpoint).lower() == "none":  # replay the reference through the PD actuators, no policy
+        ckpt, cfg_path = Path("reference_pd"), None
+    else:
+        ckpt, cfg_path = checkpoint_and_config(checkpoint)
+    task = build_task(cfg_path, overrides, task_name=task)
     if noise == "none":
         q, qd, frames = 0.0, 0.0, 1
     elif noise == "train":  # the strongest training reset noise (end of the soft curriculum)
@@ -126,12 +152,15 @@ def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", nois
     set_reset_noise(task, q, qd, frames)
     label = label or f"{task.task_name}@{task.env.floor.name}"
     out = Path(out or Path("logs") / "play" / f"{ckpt.stem}_{task.env.floor.name}_{time.strftime('%Y%m%d_%H%M%S')}")
+    torch.manual_seed(int(seed))
     env = StandUpEnv(task.env, num_envs=int(num_envs), device=device)
-    policy = load_policy(env, task, ckpt)
+    policy = zero_policy if cfg_path is None else load_policy(env, task, ckpt)
     print(f"[play] {ckpt} task={task.task_name} floor={task.env.floor.name} motion={env.motion.source} "
           f"worlds={env.num_envs} noise_q={q} noise_qd={qd} device={env.device}", flush=True)
     r = rollout(env, policy, label)
-    met, written = write_outputs(env, r, out, video=video and r.num_worlds >= 1, snapshots=snapshots)
+    if save_rollout is None:  # a many-world rollout is large (T x N x 36 floats): keep only its metrics
+        save_rollout = r.num_worlds <= 16
+    met, written = write_outputs(env, r, out, video=video, snapshots=snapshots, save_rollout=save_rollout, plots=plots)
     print(json.dumps({"metrics": met.get("metrics"), "summary": met.get("summary")}, indent=1, default=str))
     print("[play] wrote " + ", ".join(str(p) for p in written), flush=True)
     return met
