@@ -11,7 +11,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from standup.config import TaskCfg
 from standup.paths import POLICIES
-from standup.training import StandUpRunner, latest_checkpoint, rsl_rl_cfg
+from standup.training import StandUpRunner, dist_info, latest_checkpoint, rsl_rl_cfg
 
 
 def to_task(cfg: DictConfig) -> TaskCfg:
@@ -51,6 +51,12 @@ def run(cfg: DictConfig) -> Path:
 
     task = to_task(cfg)
     agent = task.agent
+    rank, local_rank, world = dist_info()
+    device = cfg.device
+    if world > 1 and device in ("auto", "cuda"):
+        from standup.sim.warp_sim import resolve_device
+
+        device = f"cuda:{local_rank}" if resolve_device("auto").startswith("cuda") else "cpu"
     resume = cfg.get("resume")
     if resume:
         log_dir = Path(resume)
@@ -58,10 +64,14 @@ def run(cfg: DictConfig) -> Path:
     else:
         log_dir = Path(cfg.get("checkpoint_dir") or HydraConfig.get().runtime.output_dir)
         ckpt = None
-    log_dir.mkdir(parents=True, exist_ok=True)
-    torch.manual_seed(int(cfg.seed))
+    torch.manual_seed(int(cfg.seed) + rank)  # each rank explores differently
+    writer = rank == 0
+    if writer:
+        log_dir.mkdir(parents=True, exist_ok=True)
+    else:
+        print(f"[standup] rank {rank}/{world}: stepping its own worlds; rank 0 logs and writes checkpoints", flush=True)
 
-    env = StandUpEnv(task.env, num_envs=agent.num_envs, device=cfg.device)
+    env = StandUpEnv(task.env, num_envs=agent.num_envs, device=device)
     env.log_interval = agent.num_steps_per_env
     env.training_horizon = agent.max_iterations * agent.num_steps_per_env
     print(f"[standup] task={task.task_name} device={env.device} worlds={env.num_envs} floor={task.env.floor.name} "
@@ -70,9 +80,10 @@ def run(cfg: DictConfig) -> Path:
     print(env.observation_manager.describe(), flush=True)
 
     train_cfg = rsl_rl_cfg(agent, logger=cfg.logger, wandb_project=cfg.wandb_project, run_name=task.task_name)
-    OmegaConf.save(cfg, log_dir / "config.yaml", resolve=True)  # the resolved config beside the checkpoints
+    if writer:
+        OmegaConf.save(cfg, log_dir / "config.yaml", resolve=True)  # the resolved config beside the checkpoints
     env.stagger_episodes()
-    runner = StandUpRunner(env, train_cfg, log_dir=str(log_dir), device=str(env.device))
+    runner = StandUpRunner(env, train_cfg, log_dir=str(log_dir) if writer else None, device=str(env.device))
     if ckpt is not None:
         runner.resume(str(ckpt))
         print(f"[standup] resumed {ckpt} at iteration {runner.current_learning_iteration}", flush=True)
@@ -87,6 +98,11 @@ def run(cfg: DictConfig) -> Path:
         runner.learn(num_learning_iterations=remaining)
     dt = time.time() - t0
     steps = max(remaining, 0) * agent.num_steps_per_env * env.num_envs
-    print(f"[standup] trained {remaining} iterations, {steps} policy steps in {dt:.1f} s "
+    print(f"[standup] rank {rank}/{world}: trained {remaining} iterations, {steps} policy steps in {dt:.1f} s "
           f"({steps / max(dt, 1e-9):.0f} steps/s) -> {log_dir}", flush=True)
+    if world > 1:
+        checksum = sum(float(p.detach().double().sum()) for p in runner.alg.get_policy().parameters())
+        print(f"[standup] rank {rank}/{world}: actor parameter checksum {checksum:.12e}", flush=True)
+        torch.distributed.barrier()
+        torch.distributed.destroy_process_group()
     return log_dir

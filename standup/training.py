@@ -58,8 +58,34 @@ def rsl_rl_cfg(agent: AgentCfg, logger: str = "tensorboard", wandb_project: str 
     }
 
 
+def dist_info() -> tuple[int, int, int]:
+    """(rank, local_rank, world_size) as set by torchrun (0, 0, 1 without it)."""
+    return int(os.getenv("RANK", "0")), int(os.getenv("LOCAL_RANK", "0")), int(os.getenv("WORLD_SIZE", "1"))
+
+
 class StandUpRunner(OnPolicyRunner):
-    """OnPolicyRunner whose checkpoints are written atomically and carry the env's curriculum state."""
+    """OnPolicyRunner whose checkpoints are written atomically and carry the env's curriculum state.
+
+    Under ``torchrun`` each process has its own worlds and rsl_rl averages gradients and
+    normaliser statistics over ranks; only rank 0 logs and writes checkpoints. CUDA ranks use
+    NCCL on ``cuda:<LOCAL_RANK>``; CPU ranks use gloo (for tests and debugging).
+    """
+
+    def _configure_multi_gpu(self) -> None:
+        rank, local_rank, world = dist_info()
+        self.gpu_world_size, self.gpu_global_rank, self.gpu_local_rank = world, rank, local_rank
+        self.is_distributed = world > 1
+        if not self.is_distributed:
+            self.cfg["multi_gpu"] = None
+            return
+        self.cfg["multi_gpu"] = {"global_rank": rank, "local_rank": local_rank, "world_size": world}
+        cuda = str(self.device).startswith("cuda")
+        if cuda and str(self.device) != f"cuda:{local_rank}":
+            raise ValueError(f"device {self.device} does not match cuda:{local_rank} for local rank {local_rank}")
+        if not torch.distributed.is_initialized():
+            torch.distributed.init_process_group(backend="nccl" if cuda else "gloo", rank=rank, world_size=world)
+        if cuda:
+            torch.cuda.set_device(local_rank)
 
     def save(self, path: str, infos: dict | None = None) -> None:
         infos = dict(infos or {})
