@@ -1,0 +1,66 @@
+"""Hydra composition: tasks, floor presets, term overrides, and errors for bad names."""
+
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+from omegaconf import OmegaConf
+
+import tasks
+from standup.train_job import resolve_init_checkpoint, to_task
+
+CONF = str(Path(__file__).resolve().parent.parent / "conf")
+
+
+@pytest.fixture(autouse=True)
+def hydra_conf():
+    tasks.register_configs()
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        yield
+    GlobalHydra.instance().clear()
+
+
+def test_tasks_read_like_the_paper():
+    hard = to_task(compose("config"))
+    assert hard.task_name == "g1_hard" and hard.env.floor.name == "hard"
+    w = {k: (v.weight, v.gate) for k, v in hard.env.rewards.items()}
+    assert w == {"pose": (2.0, "track"), "vel": (0.7, "track"), "root_xy": (0.2, "track"), "height": (1.0, "track"),
+                 "orientation": (0.5, "track"), "stand_pose": (2.0, "stand"), "upright": (2.0, "stand"),
+                 "stand_height": (1.5, "stand"), "alive": (0.2, None), "foot_slip": (-0.15, None),
+                 "action": (-0.002, None), "action_smoothness": (-0.005, None)}
+    assert hard.agent.gamma == 0.995 and hard.agent.lam == 0.95 and hard.agent.hidden_dims == [512, 256, 128]
+    soft = to_task(compose("config", overrides=["task=g1_soft"]))
+    assert soft.env.floor.solref == [0.1, 1.0] and soft.env.floor.solimp[:3] == [0.0, 0.95, 0.02]
+    assert soft.agent.learning_rate == 1e-4 and soft.agent.entropy_coef == 0.001
+    assert set(soft.env.curriculum) == {"joint_noise", "velocity_noise"}
+    track = to_task(compose("config", overrides=["task=ablation_track_only"]))
+    assert set(track.env.rewards) == {"pose", "vel", "root_xy", "height", "orientation"}
+    assert all(t.gate is None for t in track.env.rewards.values())
+
+
+def test_overrides_reach_every_term_and_the_floor():
+    cfg = compose("config", overrides=["task=g1_hard", "floor=soft", "env.rewards.upright.weight=3",
+                                       "env.rewards.pose.params.scale=6", "env.floor.solref=[0.05,1]",
+                                       "motion=/data/clip.csv", "agent.max_iterations=7"])
+    t = to_task(cfg)
+    assert t.env.floor.name == "soft" and t.env.floor.solref == [0.05, 1.0]
+    assert t.env.rewards["upright"].weight == 3 and t.env.rewards["pose"].params["scale"] == 6
+    assert t.env.motion == "/data/clip.csv" and t.agent.max_iterations == 7
+    assert "weight: 3" in OmegaConf.to_yaml(cfg)  # printable, savable
+
+
+def test_bad_names_fail_clearly():
+    from hydra.errors import ConfigCompositionException
+
+    with pytest.raises(ConfigCompositionException, match="g1_mud"):
+        compose("config", overrides=["task=g1_mud"])
+    with pytest.raises(Exception, match="weight"):
+        to_task(compose("config", overrides=["env.rewards.upright.weight=heavy"]))
+    with pytest.raises(KeyError, match="unknown task"):
+        tasks.make_task("g1_mud")
+    with pytest.raises(ValueError, match="init_checkpoint"):
+        resolve_init_checkpoint("auto", "/data/clip.csv")
+    with pytest.raises(FileNotFoundError):
+        resolve_init_checkpoint("/no/such/model.pt", "default")
