@@ -150,7 +150,7 @@ def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", nois
     if noise_q is not None or noise_qd is not None:
         frames = 6
     set_reset_noise(task, q, qd, frames)
-    label = label or f"{task.task_name}@{task.env.floor.name}"
+    label = label or f"{'reference_pd' if cfg_path is None else task.task_name}@{task.env.floor.name}"
     out = Path(out or Path("logs") / "play" / f"{ckpt.stem}_{task.env.floor.name}_{time.strftime('%Y%m%d_%H%M%S')}")
     torch.manual_seed(int(seed))
     env = StandUpEnv(task.env, num_envs=int(num_envs), device=device)
