@@ -39,7 +39,7 @@ def test_warp_matches_cpu_mujoco_from_lying_state(preset):
     assert torch.equal(sim.qpos[0], sim.qpos[1])
     moved = np.abs(d.qpos - m.key("fallen").qpos).max()
     assert moved > 1e-3
-    assert max(errs) < 2e-3, f"max |qpos_warp - qpos_cpu| over 0.2 s = {max(errs):.2e}"
+    assert max(errs) < 1e-4, f"max |qpos_warp - qpos_cpu| over 0.2 s = {max(errs):.2e}"  # measured ~1e-6
     assert int(sim.contacts_per_world()[0]) == d.ncon
 
 
