@@ -81,3 +81,33 @@ def test_observations_are_finite_and_sized(env):
     o = obs["policy"][0]
     torch.testing.assert_close(o[:34], env.qpos[0, 2:])  # qpos[2:] first
     assert float(o[34 + 35 + 34 + 35 + 29 * 3]) == pytest.approx(float(env.phase[0]))  # phase before a_{t-1}
+
+
+def test_foot_velocity_and_contact_match_cpu_mujoco(env):
+    """The terms' foot velocity (from cvel) and foot contact (from the contact buffer) vs plain MuJoCo."""
+    import mujoco
+    import numpy as np
+
+    env.reset()
+    for _ in range(20):
+        env.step(0.5 * torch.randn(N, env.num_actions))
+    env.sim.forward()  # derived quantities at the current state
+    m = env.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:] = env.qpos[0].double().numpy()
+    d.qvel[:] = env.qvel[0].double().numpy()
+    mujoco.mj_forward(m, d)
+    v = np.zeros(6)
+    for k, b in enumerate(env.robot.foot_bodies):
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, b, v, 0)  # world frame, at the body origin
+        np.testing.assert_allclose(env.foot_lin_vel()[0, k].numpy(), v[3:], atol=2e-4)
+    feet = [set(g for g in env.robot.foot_geoms if m.geom_bodyid[g] == b) for b in env.robot.foot_bodies]
+    cpu = [any(set(d.contact[i].geom) & f and env.robot.floor_geom in d.contact[i].geom for i in range(d.ncon)) for f in feet]
+    assert env.foot_contact()[0].tolist() == cpu
+    # a standing world has both feet on the floor, a lifted one none
+    q = torch.as_tensor(env.robot.stand_qpos, dtype=torch.float32).repeat(N, 1)
+    q[:, 2] -= 0.003
+    q[2, 2] += 0.5
+    env.sim.set_state(torch.arange(N), q, torch.zeros(N, m.nv))
+    env.sim.forward()
+    assert env.foot_contact().tolist()[1:] == [[True, True], [False, False]]
