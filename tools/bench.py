@@ -145,7 +145,7 @@ def main(argv=None):
     dev_name = torch.cuda.get_device_name() if str(device).startswith("cuda") else "cpu"
 
     print(f"\n## standup benchmark on {dev_name} (frame skip 8, lying G1 + 0.1 rad joint noise)\n")
-    print("| floor | worlds | raw MuJoCo Warp [phys steps/s] | env [policy steps/s] | env [phys steps/s] | env / raw | contacts mean / max | GPU mem used [GiB] | CPU MuJoCo 1 thread [steps/s] |")
+    print("| floor | worlds | raw MuJoCo Warp [phys steps/s] | env [policy steps/s] | env [phys steps/s] | env / raw | contacts mean / max | GPU mem in use [GiB] (cumulative) | CPU MuJoCo 1 thread [steps/s] |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for fl, n, raw, env_rate, ratio, cm, cx, mem, cpu in rows:
         print(f"| {fl} | {n} | {raw:,.0f} | {env_rate:,.0f} | {env_rate * 8:,.0f} | {ratio:.2f} | {cm:.1f} / {cx} | {mem:.1f} | {cpu:,.0f} |")
