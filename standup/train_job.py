@@ -44,11 +44,29 @@ def resolve_init_checkpoint(value, motion: str) -> str | None:
     return str(path)
 
 
+def resumed_config(cfg: DictConfig, run_dir: Path, overrides: list[str]) -> DictConfig:
+    """The config a run was started with (its saved config.yaml) plus this invocation's overrides,
+    so ``resume=<run>`` continues the same task even if ``task=`` is not repeated."""
+    saved = run_dir / "config.yaml"
+    if not saved.exists():
+        raise FileNotFoundError(f"cannot resume {run_dir}: no config.yaml there")
+    base = OmegaConf.load(saved)
+    extra = [o for o in overrides if not o.lstrip("+~").startswith(("resume=", "task=", "hydra."))]
+    for o in overrides:
+        if o.startswith("task=") and o != f"task={base.task_name}":
+            raise ValueError(f"resume={run_dir} is a {base.task_name} run; drop {o!r} or start a new run")
+    merged = OmegaConf.merge(base, OmegaConf.from_dotlist(extra))
+    merged.resume = str(run_dir)
+    return merged
+
+
 def run(cfg: DictConfig) -> Path:
     from hydra.core.hydra_config import HydraConfig
 
     from standup.envs.standup_env import StandUpEnv
 
+    if cfg.get("resume"):
+        cfg = resumed_config(cfg, Path(cfg.resume), list(HydraConfig.get().overrides.task))
     task = to_task(cfg)
     agent = task.agent
     rank, local_rank, world = dist_info()

@@ -43,13 +43,15 @@ def test_train_logs_checkpoints_and_resumes(tmp_path):
     ck1 = torch.load(run / "model_1.pt", weights_only=False)
     assert ck1["iter"] == 1 and ck1["infos"]["env_state"]["common_step_counter"] == 12
 
-    out = train(*COMMON, "agent.max_iterations=3", f"resume={run}")
-    assert "resumed" in out and "at iteration 2" in out
+    # resume repeats neither the task nor its overrides: they come from the run's config.yaml
+    out = train("device=cpu", "logger=jsonl", "agent.max_iterations=3", f"resume={run}")
+    assert "resumed" in out and "at iteration 2" in out and "worlds=4" in out
     ck2 = torch.load(run / "model_2.pt", weights_only=False)
     assert ck2["iter"] == 2
     assert ck2["infos"]["env_state"]["common_step_counter"] == 18  # the counter went on from 12
     rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     assert rows[-1]["iteration"] == 2
+    assert "weight: 3.5" in (run / "config.yaml").read_text()  # the resumed run kept its overrides
 
 
 def test_soft_finetune_starts_from_a_checkpoint_with_curriculum(tmp_path):
