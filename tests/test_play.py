@@ -1,0 +1,46 @@
+"""tools/play.py and tools/compare.py on a tiny CPU rollout (an untrained policy)."""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def run(*args, timeout=900):
+    p = subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    return p.stdout
+
+
+def finite(x):
+    return x is not None and math.isfinite(x)
+
+
+def test_play_and_compare(tmp_path):
+    ckpt = tmp_path / "train"
+    run("tools/train.py", "device=cpu", "logger=jsonl", "agent.num_envs=2", "agent.num_steps_per_env=4",
+        "agent.max_iterations=1", f"checkpoint_dir={ckpt}")
+    a, b = tmp_path / "policy", tmp_path / "baseline"
+    run("tools/play.py", f"checkpoint={ckpt}", "device=cpu", "floor=soft", "num_envs=2", f"out={a}", "snapshots=3",
+        "label=untrained")
+    run("tools/play.py", "checkpoint=none", "device=cpu", "floor=soft", f"out={b}", "video=false", "snapshots=0")
+    for name in ("metrics.json", "rollout.npz", "height_uprightness.png", "contacts.png", "tracking_error.png",
+                 "snapshots.png", "standup.mp4"):
+        assert (a / name).stat().st_size > 0, name
+    m = json.loads((a / "metrics.json").read_text())
+    assert m["label"] == "untrained" and m["floor"]["name"] == "soft" and m["num_worlds"] == 2
+    k = m["metrics"]
+    for key in ("rms_joint_error_rad", "final_pelvis_height_m", "max_pelvis_height_m", "final_uprightness",
+                "max_uprightness", "max_penetration_mm", "energy_J", "peak_torque_ratio"):
+        assert finite(k[key]), key
+    assert k["max_pelvis_height_m"] >= k["final_pelvis_height_m"] and k["max_uprightness"] >= k["final_uprightness"]
+    assert 0 <= k["final_uprightness"] <= 1 and 0 <= k["peak_torque_ratio"] <= 1 + 1e-6
+    assert 0 < k["max_penetration_mm"] < 100 and k["contact_count_max"] >= 1
+    lo, hi = m["summary"]["success_ci95"]
+    assert 0 <= lo <= m["summary"]["success_rate"] <= hi <= 1
+    table = run("tools/compare.py", str(a), str(b), "--paper")
+    assert "untrained" in table and "reference_pd@soft" in table and "Final pelvis height" in table
+    assert "0.792" in table  # the paper's complete-reward column
