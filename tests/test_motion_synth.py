@@ -1,4 +1,6 @@
-"""The project's synthesised default stand-up (motions/default_standup.csv) and its generator."""
+"""The project's synthesised stand-ups (motions/default_standup.csv, motions/roll_standup.csv) and their generator.
+
+Every check of a shipped file runs on each (config, file) pair in ``standup.motion.synth.SHIPPED``."""
 
 from __future__ import annotations
 
@@ -11,12 +13,13 @@ from standup.motion import load_motion
 from standup.motion.bones import default_model, joint_column
 from standup.motion.checks import kinematic_report, pd_tracking, self_penetration
 from standup.motion.keyposes import Ctx, expand_joints, foot_poses, gauss_newton, leg_ik, smootherstep, solve_keyposes
-from standup.motion.synth import load_config, make_motion_file, synthesize
+from standup.motion.synth import SHIPPED, load_config, make_motion_file, synthesize
 from standup.paths import MOTIONS
 from standup.sim.scene import RobotIndex
 
-CONFIG = MOTIONS / "keyposes_supine.yaml"
-SHIPPED = MOTIONS / "default_standup.csv"
+CONFIG = MOTIONS / "keyposes_supine.yaml"  # the default motion's key poses (for the key-pose unit tests)
+CASES = [(MOTIONS / c, MOTIONS / f) for c, f in SHIPPED]
+IDS = [f.removesuffix(".csv") for _, f in SHIPPED]
 
 
 @pytest.fixture(scope="module")
@@ -29,14 +32,20 @@ def idx(model):
     return RobotIndex.from_model(model)
 
 
-@pytest.fixture(scope="module")
-def shipped(model):
-    return load_motion("default", model)
+@pytest.fixture(scope="module", params=CASES, ids=IDS)
+def case(request):
+    """(key-pose config, shipped CSV) of one shipped synthesised motion."""
+    return request.param
 
 
 @pytest.fixture(scope="module")
-def generated(model):
-    return synthesize(load_config(CONFIG), model)
+def shipped(case, model):
+    return load_motion(case[1].stem, model)
+
+
+@pytest.fixture(scope="module")
+def generated(case, model):
+    return synthesize(load_config(case[0]), model)
 
 
 @pytest.fixture(scope="module")
@@ -53,8 +62,13 @@ def read_table(path):
 # ---------------------------------------------------------------- the shipped file
 
 
-def test_shipped_file_layout(idx):
-    header, table = read_table(SHIPPED)
+def test_both_motions_are_shipped():
+    assert [f.name for _, f in CASES] == ["default_standup.csv", "roll_standup.csv"]
+    assert all(c.exists() and f.exists() for c, f in CASES)
+
+
+def test_shipped_file_layout(case, idx):
+    header, table = read_table(case[1])
     assert header[:7] == ["Frame", "root_translateX", "root_translateY", "root_translateZ",
                           "root_rotateX", "root_rotateY", "root_rotateZ"]
     assert header[7:] == [joint_column(j) for j in idx.joint_names]
@@ -63,7 +77,7 @@ def test_shipped_file_layout(idx):
 
 def test_shipped_timing(shipped):
     assert shipped.fps == 120.0
-    assert 6.0 <= shipped.duration <= 9.0
+    assert 6.0 <= shipped.duration <= 10.0
 
 
 def test_starts_on_fallen_and_ends_on_stand(shipped, idx, report):
@@ -100,10 +114,10 @@ def report_last_foot(motion, model, idx):
     return float(clear[[geoms.index(g) for g in idx.foot_geoms]].min())
 
 
-def test_generator_is_deterministic(tmp_path, model):
+def test_generator_is_deterministic(case, tmp_path, model):
     out = tmp_path / "regen.csv"
-    make_motion_file(CONFIG, out, model)
-    h1, t1 = read_table(SHIPPED)
+    make_motion_file(case[0], out, model)
+    h1, t1 = read_table(case[1])
     h2, t2 = read_table(out)
     assert h1 == h2 and t1.shape == t2.shape
     np.testing.assert_allclose(t2, t1, atol=1e-4)  # cm / deg
@@ -119,8 +133,8 @@ def test_loader_reads_synth_without_correction(generated, shipped):
 # ---------------------------------------------------------------- key poses
 
 
-def test_key_poses_touch_the_floor(model):
-    cfg = load_config(CONFIG)
+def test_key_poses_touch_the_floor(case, model):
+    cfg = load_config(case[0])
     ctx = Ctx.make(model, cfg["heading_deg"])
     keys, plan = solve_keyposes(ctx, cfg)
     for spec, q, planted in keys:
@@ -191,10 +205,21 @@ def test_leg_ik_recovers_stand_legs(model, idx):
 # ---------------------------------------------------------------- physical plausibility (open-loop PD)
 
 
-def test_pd_tracking_reaches_a_sit(shipped):
+def test_pd_tracking_lifts_the_pelvis(case, shipped):
     res = pd_tracking(shipped)
     heights = np.array([z for _, z in res["log"]])
     assert np.all(np.isfinite(heights))
-    assert res["max_pelvis_height"] > shipped.qpos[0, 2] + 0.05  # it sits up (pelvis rises off the floor)
+    # default: it sits up; roll: the pelvis comes off the floor (open loop it does not roll over, see README)
+    rise = 0.05 if case[1].name == "default_standup.csv" else 0.03
+    assert res["max_pelvis_height"] > shipped.qpos[0, 2] + rise
     assert 0.0 <= res["final_uprightness"] <= 1.0
     assert self_penetration(default_model(), shipped.qpos[::60])[0] < 0.01
+
+
+def test_root_rot_turns_about_heading_axes(model):
+    from standup.motion.keyposes import root_pose
+    ctx = Ctx.make(model, -90.0)
+    flipped = root_pose(ctx, [0, -90, 0], 0.1, [("x", 180), ("z", 180)])  # on the back, rolled over, turned round
+    want = root_pose(ctx, [0, 90, 0], 0.1)  # = lying on the front, head the other way
+    assert min(np.abs(flipped - want).max(), np.abs(flipped[3:] + want[3:]).max()) < 1e-9
+    np.testing.assert_allclose(root_pose(ctx, [5, -20, 3], 0.3, []), root_pose(ctx, [5, -20, 3], 0.3), atol=0)

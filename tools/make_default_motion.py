@@ -3,7 +3,8 @@
 
     python tools/make_default_motion.py                 # motions/keyposes_supine.yaml -> motions/default_standup.csv
     python tools/make_default_motion.py --check         # ... then the kinematic report and a PD-tracking run
-    python tools/make_default_motion.py --config my.yaml --out /tmp/my.csv
+    python tools/make_default_motion.py --all [--check] # every shipped synthesised motion (default + roll)
+    python tools/make_default_motion.py --config motions/keyposes_roll.yaml --out motions/roll_standup.csv
 
 The CSV uses the BONES-SEED layout (cm, deg, extrinsic XYZ Euler), so ``load_motion`` reads it
 through the same loader as a BONES-SEED clip.
@@ -24,7 +25,7 @@ from standup.motion import read_bones_csv  # noqa: E402
 from standup.motion.bones import default_model  # noqa: E402
 from standup.motion.checks import format_pd, kinematic_report, pd_tracking  # noqa: E402
 from standup.motion.kinematics import quat_to_euler_xyz  # noqa: E402
-from standup.motion.synth import make_motion_file  # noqa: E402
+from standup.motion.synth import SHIPPED, make_motion_file  # noqa: E402
 from standup.paths import MOTIONS  # noqa: E402
 
 
@@ -62,13 +63,17 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", type=Path, default=MOTIONS / "keyposes_supine.yaml")
     ap.add_argument("--out", type=Path, default=MOTIONS / "default_standup.csv")
+    ap.add_argument("--all", action="store_true", help="regenerate every shipped synthesised motion "
+                    "(" + ", ".join(out for _, out in SHIPPED) + "); ignores --config/--out")
     ap.add_argument("--check", action="store_true", help="also run the kinematic report and open-loop PD tracking")
     args = ap.parse_args(argv)
-    t0 = time.time()
-    info = make_motion_file(args.config, args.out)
-    print(f"wrote {args.out} ({info['frames']} frames) from {args.config} in {time.time() - t0:.1f} s")
-    print(key_table(info))
-    report(args.out, info["planted_from"], args.check)
+    jobs = [(MOTIONS / c, MOTIONS / o) for c, o in SHIPPED] if args.all else [(args.config, args.out)]
+    for config, out in jobs:
+        t0 = time.time()
+        info = make_motion_file(config, out)
+        print(f"wrote {out} ({info['frames']} frames) from {config} in {time.time() - t0:.1f} s")
+        print(key_table(info))
+        report(out, info["planted_from"], args.check)
     return 0
 
 

@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from standup.motion.kinematics import euler_xyz_to_quat, geom_lowest_z, quat_to_mat, robot_collision_geoms, slerp
+from standup.motion.kinematics import (euler_xyz_to_quat, geom_lowest_z, quat_mul, quat_to_mat, robot_collision_geoms,
+                                      slerp)
 
 LEGS = ("left", "right")
 MIRRORED = ("_roll", "_yaw")  # sym_deg / solve variables: right = -left for these joints
@@ -21,7 +22,9 @@ _PARTS = {  # contact groups by geom name fragments (both sides)
     "hands": ("hand_collision",), "arms": ("shoulder_yaw_collision", "elbow_yaw_collision", "wrist_collision",
                                            "hand_collision"),
     "legs": ("thigh_collision", "shin_collision", "linkage_brace_collision", "foot"), "feet": ("foot",),
+    "knees": ("shin_collision",),
 }
+AXES = {"x": 0, "y": 1, "z": 2}
 
 
 @dataclass
@@ -197,10 +200,15 @@ class Plan:
     com_ahead: float = 0.0  # COM - ankle midpoint along H x in the stand keyframe
 
 
-def root_pose(ctx: Ctx, rpy_deg, z: float) -> np.ndarray:
-    """qpos[:7] at the origin's xy with roll/pitch/yaw [deg] in the heading frame."""
-    e = np.radians([rpy_deg[0], rpy_deg[1], rpy_deg[2]]) + np.array([0.0, 0.0, ctx.heading])
-    return np.r_[0.0, 0.0, z, euler_xyz_to_quat(e)]
+def root_pose(ctx: Ctx, rpy_deg, z: float, turns=()) -> np.ndarray:
+    """qpos[:7] at the origin's xy with roll/pitch/yaw [deg] in the heading frame, followed by the
+    ``turns`` [(axis 'x'|'y'|'z', deg), ...] about heading-frame axes, in order (``root_rot_deg``)."""
+    q = euler_xyz_to_quat(np.radians([rpy_deg[0], rpy_deg[1], rpy_deg[2]]))
+    for axis, deg in turns:
+        e = np.zeros(3)
+        e[AXES[axis]] = np.radians(float(deg))
+        q = quat_mul(euler_xyz_to_quat(e), q)
+    return np.r_[0.0, 0.0, z, quat_mul(euler_xyz_to_quat(np.array([0.0, 0.0, ctx.heading])), q)]
 
 
 def feet_mid_h(ctx: Ctx, targets: dict) -> np.ndarray:
@@ -238,12 +246,13 @@ def foot_sole_offset(ctx: Ctx, side: str, rot: np.ndarray) -> float:
 
 def solve_floor_pose(ctx: Ctx, plan: Plan, spec: dict, joints: np.ndarray, z0: float) -> np.ndarray:
     """Solve a pose on the floor; root xy keeps the pelvis sphere on ``plan.anchor``."""
+    turns = spec.get("root_rot_deg", [])
     rpy, solve = list(spec.get("root_rpy_deg", [0, 0, 0])), list(spec.get("solve", ["root_z"]))
     groups = spec.get("contacts", ["pelvis"])
 
     def build(x):
         vals = dict(zip(solve, x))
-        q = np.r_[root_pose(ctx, [rpy[0], vals.get("root_pitch", rpy[1]), rpy[2]], vals.get("root_z", z0)),
+        q = np.r_[root_pose(ctx, [rpy[0], vals.get("root_pitch", rpy[1]), rpy[2]], vals.get("root_z", z0), turns),
                   set_joint_vars(ctx.names, joints, vals)]
         q[:2] += plan.anchor - ctx.pelvis_centre(q)[:2]
         return q
@@ -264,6 +273,7 @@ def initial_vars(ctx: Ctx, solve, joints, z0: float, pitch0: float, ahead0: floa
 def solve_planted_pose(ctx: Ctx, plan: Plan, spec: dict, joints: np.ndarray, z0: float, seed: np.ndarray
                        ) -> np.ndarray:
     """A pose on the planted feet: legs by IK; root_z / root_pitch / root_x / joints solved for contacts, balance."""
+    turns = spec.get("root_rot_deg", [])
     rpy, solve = list(spec.get("root_rpy_deg", [0, 0, 0])), list(spec.get("solve", []))
     ahead0 = float(spec.get("root_ahead_of_feet", 0.0))
     groups = [g for g in spec.get("contacts", []) if g != "feet"]
@@ -272,7 +282,7 @@ def solve_planted_pose(ctx: Ctx, plan: Plan, spec: dict, joints: np.ndarray, z0:
 
     def build(x):
         vals = dict(zip(solve, x))
-        q = np.r_[root_pose(ctx, [rpy[0], vals.get("root_pitch", rpy[1]), rpy[2]], vals.get("root_z", z0)),
+        q = np.r_[root_pose(ctx, [rpy[0], vals.get("root_pitch", rpy[1]), rpy[2]], vals.get("root_z", z0), turns),
                   set_joint_vars(ctx.names, joints, vals)]
         q[:2] = ctx.from_h(np.array([mid_h[0] + vals.get("root_x", ahead0), mid_h[1]]))
         if spec.get("keep_pelvis"):  # the pelvis sphere stays where it sat (it rolls)

@@ -20,6 +20,9 @@ y = its left, z = up; ``heading_deg`` is the world yaw of H's x axis.
    put on the floor (its clearance interpolated between key poses) and a limb that would dip
    below the floor is lifted by its ``limb_fixes`` joint (arms: shoulder pitch, legs: hip
    pitch). While planted, the root is lifted where a non-foot geom would dip below the floor.
+   Config options: ``limb_fixes`` ([[group, joint var], ...]; ``[]`` = none), ``lift_body`` (raise a
+   pre-planting frame until its lowest point is on the floor); key poses may add ``root_rot_deg``
+   (rotations about heading-frame axes after ``root_rpy_deg``, e.g. a roll onto the front).
 """
 
 from __future__ import annotations
@@ -35,6 +38,8 @@ from standup.motion.keyposes import LEGS, Ctx, blend_targets, joint_var_index, l
 from standup.motion.kinematics import slerp
 
 LIMB_FIXES = (("arms", "elbow"), ("legs", "hip_pitch"))
+SHIPPED = (("keyposes_supine.yaml", "default_standup.csv"),  # (key-pose config, motion file) in motions/
+           ("keyposes_roll.yaml", "roll_standup.csv"))
 
 
 def load_config(path: str | Path) -> dict:
@@ -74,15 +79,17 @@ def lift_limb(ctx: Ctx, q: np.ndarray, group: str, var: str, touch: bool = False
     return moved(delta)
 
 
-def floor_frame(ctx: Ctx, q: np.ndarray, trunk_clearance: float, touching=(), fixes=LIMB_FIXES) -> np.ndarray:
+def floor_frame(ctx: Ctx, q: np.ndarray, trunk_clearance: float, touching=(), fixes=LIMB_FIXES,
+                lift_body: bool = False) -> np.ndarray:
     """Project a pre-planting frame onto the floor: trunk at ``trunk_clearance`` [m], limbs lifted out of
     it, the limb groups in ``touching`` (on the floor at both ends of the segment) kept on it, and the
-    whole body lowered if nothing touches."""
+    whole body lowered if nothing touches (with ``lift_body``, also raised if a limb still dips)."""
     q = q.copy()
     q[2] += trunk_clearance - ctx.lowest(q, "trunk")
     for group, var in fixes:
         q = lift_limb(ctx, q, group, var, touch=group in touching)
-    q[2] -= max(0.0, float(ctx.lowest(q).min()))  # no flight phase: something always touches the floor
+    low = float(ctx.lowest(q).min())
+    q[2] -= low if lift_body else max(0.0, low)  # no flight phase: something always touches the floor
     return q
 
 
@@ -90,18 +97,20 @@ def touching_groups(spec_a: dict, spec_b: dict, planted_b: bool) -> set:
     """Limb groups on the floor at both ends of a segment (feet count as the 'legs' group)."""
     def down(spec, planted):
         g = set(spec.get("contacts", [])) | ({"feet"} if planted else set())
-        return {"legs" if x == "feet" else "arms" if x == "hands" else x for x in g}
+        return {"legs" if x in ("feet", "knees") else "arms" if x == "hands" else x for x in g}
     return down(spec_a, False) & down(spec_b, planted_b)
 
 
 def planted_frame(ctx: Ctx, q: np.ndarray, targets: dict, seed: np.ndarray | None, fixes=LIMB_FIXES) -> np.ndarray:
-    """Legs by IK onto ``targets`` (warm-started from ``seed``), arms lifted out of the floor, and the
-    root lifted if a non-foot geom still dips below it."""
+    """Legs by IK onto ``targets`` (warm-started from ``seed``), arms lifted out of the floor (if ``fixes``
+    names an arm joint), and the root lifted if a non-foot geom still dips below it."""
     q = q.copy()
     if seed is not None:
         for side in LEGS:
             q[ctx.leg_qadr[side]] = seed[ctx.leg_qadr[side]]
-    q = lift_limb(ctx, leg_ik(ctx, q, targets), "arms", dict(fixes).get("arms", "elbow"))
+    q = leg_ik(ctx, q, targets)
+    if "arms" in dict(fixes):
+        q = lift_limb(ctx, q, "arms", dict(fixes)["arms"])
     lift = -ctx.lowest(q, "nonfoot")
     if lift > 0:
         q[2] += lift
@@ -155,7 +164,7 @@ def synthesize(cfg: dict, model: mujoco.MjModel | None = None) -> tuple[np.ndarr
             q = planted_frame(ctx, interpolate(qa, qb, s), blend_targets(feet[k], feet[k + 1], s), seed, fixes)
         else:
             q = floor_frame(ctx, interpolate(qa, qb, s), (1 - s) * trunk[k] + s * trunk[k + 1],
-                            touching_groups(sa, sb, pb), fixes)
+                            touching_groups(sa, sb, pb), fixes, bool(cfg.get("lift_body", False)))
         qpos[i] = seed = q
     info = {"fps": fps, "key_times": dict(zip([s["name"] for s, _, _ in keys], times.tolist())),
             "key_qpos": {s["name"]: q.copy() for s, q, _ in keys},
