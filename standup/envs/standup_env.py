@@ -53,7 +53,6 @@ class StandUpEnv(VecEnv):
         self.stand_qpos = torch.as_tensor(self.robot.stand_qpos, dtype=f32, device=dev)
         self.ctrl_low = torch.as_tensor(self.robot.ctrl_low, dtype=f32, device=dev)
         self.ctrl_high = torch.as_tensor(self.robot.ctrl_high, dtype=f32, device=dev)
-        self._foot_bodies = torch.as_tensor(self.robot.foot_bodies, device=dev)
         geom_foot = torch.full((self.mj_model.ngeom,), -1, dtype=torch.long, device=dev)
         for g in self.robot.foot_geoms:
             geom_foot[g] = self.robot.foot_bodies.index(int(self.mj_model.geom_bodyid[g]))
@@ -104,10 +103,7 @@ class StandUpEnv(VecEnv):
     # -- contacts and bodies (used by terms) ----------------------------------------------------
     def foot_lin_vel(self) -> torch.Tensor:
         """World linear velocity of the two foot (ankle-roll) body origins, (N, 2, 3)."""
-        cvel = self.sim.cvel[:, self._foot_bodies]  # rotation : translation about the tree's com
-        com = self.sim.subtree_com[:, self.robot.pelvis_body].unsqueeze(1)
-        r = self.sim.xpos[:, self._foot_bodies] - com
-        return cvel[..., 3:] + torch.cross(cvel[..., :3], r, dim=-1)
+        return self.sim.body_lin_vel(list(self.robot.foot_bodies))
 
     def foot_contact(self) -> torch.Tensor:
         """(N, 2) bool: foot has at least one active contact with the floor."""

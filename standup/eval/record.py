@@ -119,10 +119,7 @@ def frame_from_warp(sim, idx) -> dict:
     import warp as wp
 
     feet = list(idx.foot_bodies)
-    root = int(sim.mj_model.body_rootid[feet[0]])
-    cv = sim.cvel[:, feet]  # (N, 2, 6)
-    arm = sim.xpos[:, feet] - sim.subtree_com[:, root : root + 1]
-    foot_vel = cv[..., 3:] + torch.cross(cv[..., :3], arm, dim=-1)
+    foot_vel = sim.body_lin_vel(feet)
     pen, cnt = contact_stats_from_warp(sim, idx.floor_geom)
     zz = sim.xmat[:, idx.pelvis_body, 2, 2]
     return dict(

@@ -180,6 +180,17 @@ class WarpSim:
         if ctrl is not None:
             self.ctrl[ids] = ctrl.to(self.ctrl.dtype)
 
+    def body_lin_vel(self, bodies) -> torch.Tensor:
+        """World linear velocity of the body frame origins ``bodies`` (list of ids), (N, len, 3).
+
+        ``cvel`` is (rotation, translation) about the subtree com of each body's root, so the
+        velocity of a point p is lin + w x (p - subtree_com[root]) (MuJoCo's mj_objectVelocity).
+        """
+        root = int(self.mj_model.body_rootid[bodies[0]])
+        cv = self.cvel[:, bodies]
+        arm = self.xpos[:, bodies] - self.subtree_com[:, root : root + 1]
+        return cv[..., 3:] + torch.cross(cv[..., :3], arm, dim=-1)
+
     # -- contacts ------------------------------------------------------------------------------
     def active_contacts(self) -> torch.Tensor:
         """Boolean mask over the contact buffer: slots filled in the last collision pass."""
