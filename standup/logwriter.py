@@ -31,5 +31,8 @@ class JsonlLogWriter(LogWriter):
                 f.write(json.dumps({"iteration": self._it, **self._row}) + "\n")
         self._row = {}
 
+    def save_model(self, model_path: str, it: int) -> None:
+        self._flush()  # a run killed after this checkpoint still has the checkpoint's row on disk
+
     def stop(self) -> None:
         self._flush()

@@ -101,6 +101,9 @@ class StandUpRunner(OnPolicyRunner):
 
     def resume(self, path: str) -> None:
         """Continue a run: weights, optimiser, normaliser, iteration counter and curriculum progress."""
+        if "optimizer_state_dict" not in torch.load(path, map_location="cpu", weights_only=False):
+            raise ValueError(f"{path} holds weights only (a shipped policy, see tools/ship_policy.py): it cannot be "
+                             "resumed; fine-tune from it with init_checkpoint=<it> instead")
         infos = self.load(path, map_location=self.device) or {}
         self.current_learning_iteration += 1  # the saved iteration was completed
         if hasattr(self.env, "load_state_dict") and "env_state" in infos:
@@ -110,6 +113,21 @@ class StandUpRunner(OnPolicyRunner):
         """Fine-tuning start: actor, critic and observation normalisers; fresh optimiser and counter."""
         self.load(path, load_cfg={"actor": True, "critic": True, "optimizer": False, "iteration": False},
                   map_location=self.device)
+
+
+def strip_checkpoint(src: str | Path, dst: str | Path) -> dict:
+    """Write ``src`` without its optimiser state (about a third of the size): actor, critic, their
+    observation normalisers, the iteration and the env state stay, enough to play it or to fine-tune
+    from it (``init_checkpoint=``), not to resume it. Returns the saved dict."""
+    saved = torch.load(str(src), map_location="cpu", weights_only=False)
+    missing = {"actor_state_dict", "critic_state_dict", "iter"} - set(saved)
+    if missing:
+        raise ValueError(f"{src} is not an rsl_rl checkpoint (missing {sorted(missing)})")
+    slim = {k: v for k, v in saved.items() if k != "optimizer_state_dict"}
+    tmp = f"{dst}.tmp{os.getpid()}"
+    torch.save(slim, tmp)
+    os.replace(tmp, dst)
+    return slim
 
 
 def latest_checkpoint(run_dir: str | Path) -> Path:

@@ -18,6 +18,6 @@ def g1_soft() -> TaskCfg:
     task.agent.learning_rate = 1.0e-4
     task.agent.entropy_coef = 0.001
     task.agent.schedule = "fixed"
-    task.agent.max_iterations = 150
+    task.agent.max_iterations = 100  # 9.8 M samples at 4096 worlds; the noise curriculum spans them
     task.init_checkpoint = "auto"
     return task

@@ -111,3 +111,21 @@ def test_foot_velocity_and_contact_match_cpu_mujoco(env):
     env.sim.set_state(torch.arange(N), q, torch.zeros(N, m.nv))
     env.sim.forward()
     assert env.foot_contact().tolist()[1:] == [[True, True], [False, False]]
+
+
+def test_ppo_reward_is_table_reward_times_policy_dt(env):
+    """step() hands PPO sum_i w_i r_i scaled by dt (env.reward_scale=None); the terms stay in Table I units."""
+    env.reset()
+    _, rew, _, _ = env.step(torch.zeros(N, env.num_actions))
+    table = sum(env.reward_manager.step_values.values())
+    assert env.reward_scale == pytest.approx(0.016)
+    torch.testing.assert_close(rew, table * 0.016)
+    assert float(table.abs().max()) > 0.1  # the terms are not all zero
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan")])
+def test_bad_reward_scale_is_refused_before_building_anything(bad):
+    task = tasks.make_task("g1_hard")
+    task.env.reward_scale = bad
+    with pytest.raises(ValueError, match="reward_scale"):
+        StandUpEnv(task.env, num_envs=1, device="cpu")

@@ -68,3 +68,15 @@ def test_soft_finetune_starts_from_a_checkpoint_with_curriculum(tmp_path):
     assert rows[-1]["Curriculum/joint_noise"] == pytest.approx(0.030)
     assert rows[0]["Curriculum/joint_noise"] == pytest.approx(0.005 + 0.5 * 0.025)
     assert rows[-1]["Loss/learning_rate"] == pytest.approx(1e-4)
+
+
+def test_soft_finetune_from_the_shipped_policy(tmp_path):
+    """task=g1_soft's init_checkpoint=auto is policies/g1_hard_default.pt, a weights-only file."""
+    soft = tmp_path / "soft"
+    out = train(*COMMON, "task=g1_soft", "agent.max_iterations=1", f"checkpoint_dir={soft}")
+    assert "initialised from" in out and "g1_hard_default.pt" in out
+    shipped = torch.load(ROOT / "policies" / "g1_hard_default.pt", weights_only=False)["actor_state_dict"]
+    tuned = torch.load(soft / "model_0.pt", weights_only=False)["actor_state_dict"]
+    # started from the shipped normaliser (millions of samples), then updated by 4 x 6 more
+    assert float(tuned["obs_normalizer.count"]) == pytest.approx(float(shipped["obs_normalizer.count"]) + 24)
+    assert not torch.equal(tuned["mlp.0.weight"], shipped["mlp.0.weight"])  # and trained one iteration

@@ -30,6 +30,9 @@ def phase_gates(phase: torch.Tensor, start: float, span: float, track_drop: floa
 class StandUpEnv(VecEnv):
     def __init__(self, cfg: EnvCfg, num_envs: int, device: str | None = "auto"):
         self.cfg = cfg
+        rs = cfg.reward_scale
+        if rs is not None and not (isinstance(rs, (int, float)) and math.isfinite(rs) and rs > 0):
+            raise ValueError(f"env.reward_scale must be a positive number or null (= the policy dt), got {rs!r}")
         self.mj_model = build_model(cfg.floor)
         self.robot = RobotIndex.from_model(self.mj_model)
         self.sim = WarpSim(
@@ -48,6 +51,7 @@ class StandUpEnv(VecEnv):
         self.motion_qvel = torch.as_tensor(motion.qvel, dtype=f32, device=dev)
         self.motion_fps = float(motion.fps)
         self.num_frames = motion.num_frames
+        self.reward_scale = self.dt if cfg.reward_scale is None else float(cfg.reward_scale)
         self.max_episode_length = math.ceil(motion.duration / self.dt) + int(round(cfg.stand_time / self.dt))
 
         self.stand_qpos = torch.as_tensor(self.robot.stand_qpos, dtype=f32, device=dev)
@@ -146,7 +150,7 @@ class StandUpEnv(VecEnv):
         if self.common_step_counter % self.log_interval == 0:
             self.sim.check_overflow()
             extras["log"] = self._flush_log()
-        return self.get_observations(), reward, done, extras
+        return self.get_observations(), reward * self.reward_scale, done, extras
 
     # -- reset ----------------------------------------------------------------------------------
     def _reset(self, mask: torch.Tensor):

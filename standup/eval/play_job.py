@@ -68,7 +68,7 @@ def load_policy(env, task, ckpt: Path):
     from standup.training import StandUpRunner, rsl_rl_cfg
 
     runner = StandUpRunner(env, rsl_rl_cfg(task.agent), log_dir=None, device=str(env.device))
-    runner.load(str(ckpt), map_location=str(env.device))
+    runner.load(str(ckpt), load_cfg={"actor": True}, map_location=str(env.device))  # weights-only files too
     return runner.get_inference_policy(device=str(env.device))
 
 
@@ -134,7 +134,8 @@ def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", nois
         **overrides) -> dict:
     from standup.envs.standup_env import StandUpEnv
 
-    if str(checkpoint).lower() == "none":  # replay the reference through the PD actuators, no policy
+    if isinstance(checkpoint, str) and checkpoint.lower() == "none":  # the reference through the PD actuators
+        # (checkpoint=none; an absent checkpoint, None, means the shipped policy)
         ckpt, cfg_path = Path("reference_pd"), None
     else:
         ckpt, cfg_path = checkpoint_and_config(checkpoint)

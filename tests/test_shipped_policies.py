@@ -1,0 +1,50 @@
+"""The policies in policies/ stand the robot up on Warp's CPU device, as they did on the GPU they
+were trained on (policies/README.md): a fresh clone can play them without training."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from omegaconf import OmegaConf
+
+ROOT = Path(__file__).resolve().parent.parent
+POLICIES = ROOT / "policies"
+STAND_HEIGHT = 0.7823  # the `stand` keyframe's pelvis height (assets/g1/g1.xml)
+
+
+def play(tmp_path, *args):
+    out = tmp_path / "play"
+    cmd = [sys.executable, "tools/play.py", "device=cpu", f"out={out}", "video=false", "snapshots=0", "plots=false", *args]
+    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900, check=False)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    return json.loads((out / "metrics.json").read_text())
+
+
+@pytest.mark.parametrize("name", ["g1_hard_default", "g1_soft_default"])
+def test_shipped_files_are_small_weights_with_their_config(name):
+    import torch
+
+    pt, cfg = POLICIES / f"{name}.pt", POLICIES / f"{name}.yaml"
+    assert pt.stat().st_size < 4e6  # weights only (tools/ship_policy.py), no optimiser state
+    saved = torch.load(pt, map_location="cpu", weights_only=False)
+    assert "optimizer_state_dict" not in saved and {"actor_state_dict", "critic_state_dict"} <= set(saved)
+    task = OmegaConf.load(cfg)
+    assert task.task_name == name.removesuffix("_default") and task.env.motion == "default"
+
+
+def test_default_play_is_the_shipped_soft_policy_and_it_stands(tmp_path):
+    m = play(tmp_path, "floor=soft")  # no checkpoint= : policies/g1_soft_default.pt
+    assert m["label"] == "g1_soft@soft"
+    k = m["metrics"]
+    assert abs(k["final_pelvis_height_m"] - STAND_HEIGHT) < 0.03, k["final_pelvis_height_m"]
+    assert k["final_uprightness"] > 0.98 and k["completion_rate"] == 1.0 and k["success_rate"] == 1.0
+    assert k["max_penetration_mm"] > 10  # the soft floor really yields under the robot
+
+
+def test_shipped_hard_policy_stands_on_hard_floor(tmp_path):
+    m = play(tmp_path, f"checkpoint={POLICIES / 'g1_hard_default.pt'}", "floor=hard")
+    k = m["metrics"]
+    assert m["label"] == "g1_hard@hard"
+    assert abs(k["final_pelvis_height_m"] - STAND_HEIGHT) < 0.03 and k["final_uprightness"] > 0.98

@@ -1,0 +1,81 @@
+"""Small tools: the jsonl log writer, tools/run_summary.py, tools/ship_policy.py."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+
+def tool(*args):
+    return subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=120, check=False)
+
+
+def test_jsonl_writer_writes_a_row_when_a_checkpoint_is_saved(tmp_path):
+    from standup.logwriter import JsonlLogWriter
+
+    w = JsonlLogWriter(str(tmp_path))
+    w.add_scalar("Train/mean_reward", 1.5, 0)
+    w.add_scalar("Train/mean_reward", 2.5, 1)  # iteration 0's row goes out when iteration 1 starts
+    assert len((tmp_path / "metrics.jsonl").read_text().splitlines()) == 1
+    w.save_model("model_1.pt", 1)  # a run killed right after this checkpoint keeps iteration 1's row
+    rows = [json.loads(r) for r in (tmp_path / "metrics.jsonl").read_text().splitlines()]
+    assert rows == [{"iteration": 0, "Train/mean_reward": 1.5}, {"iteration": 1, "Train/mean_reward": 2.5}]
+
+
+def test_run_summary_prints_every_nth_and_the_last_row(tmp_path):
+    lines = [json.dumps({"iteration": i, "Train/mean_reward": float(i), "Perf/total_fps": 100.0}) for i in range(7)]
+    (tmp_path / "metrics.jsonl").write_text("\n".join(lines) + "\n")
+    p = tool("tools/run_summary.py", str(tmp_path), "--every", "3", "--keys", "Train/mean_reward", "Episode/x")
+    assert p.returncode == 0, p.stderr
+    body = [line for line in p.stdout.splitlines() if line.startswith("| ") and not line.startswith("| iter")]
+    assert [line.split("|")[1].strip() for line in body] == ["0", "3", "6"]
+    assert body[-1].split("|")[2].strip() == "6" and body[-1].split("|")[3].strip() == "-"
+    assert "7 iterations, mean 100 policy steps/s" in p.stdout
+
+
+def test_run_summary_names_a_bad_file(tmp_path):
+    p = tool("tools/run_summary.py", str(tmp_path))
+    assert p.returncode != 0 and "no metrics file" in p.stderr
+    (tmp_path / "metrics.jsonl").write_text('{"iteration": 0}\nnot json\n')
+    p = tool("tools/run_summary.py", str(tmp_path))
+    assert p.returncode != 0 and "metrics.jsonl:2 is not JSON" in p.stderr
+
+
+def test_ship_policy_drops_the_optimiser_and_copies_the_config(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    w = {"mlp.0.weight": torch.randn(4, 3)}
+    torch.save({"actor_state_dict": w, "critic_state_dict": w, "iter": 7, "infos": {"env_state": {"k": 1}},
+                "optimizer_state_dict": {"state": {0: torch.zeros(1000)}}}, run / "model_7.pt")
+    torch.save({"actor_state_dict": w, "critic_state_dict": w, "iter": 3}, run / "model_3.pt")
+    (run / "config.yaml").write_text("task_name: g1_hard\n")
+    p = tool("tools/ship_policy.py", str(run), "mine", "--dest", str(tmp_path / "out"))
+    assert p.returncode == 0, p.stderr
+    saved = torch.load(tmp_path / "out" / "mine.pt", weights_only=False)
+    assert saved["iter"] == 7 and "optimizer_state_dict" not in saved  # the latest checkpoint, slimmed
+    assert saved["infos"] == {"env_state": {"k": 1}}
+    torch.testing.assert_close(saved["actor_state_dict"]["mlp.0.weight"], w["mlp.0.weight"])
+    assert (tmp_path / "out" / "mine.yaml").read_text() == "task_name: g1_hard\n"
+
+
+def test_ship_policy_refuses_a_file_that_is_not_a_checkpoint(tmp_path):
+    torch.save({"weights": 1}, tmp_path / "model_0.pt")
+    (tmp_path / "config.yaml").write_text("x: 1\n")
+    p = tool("tools/ship_policy.py", str(tmp_path / "model_0.pt"), "bad", "--dest", str(tmp_path / "out"))
+    assert p.returncode != 0 and "not an rsl_rl checkpoint" in p.stderr
+
+
+def test_a_shipped_policy_cannot_be_resumed_and_says_why(tmp_path):
+    from standup.training import StandUpRunner, strip_checkpoint
+
+    w = {"mlp.0.weight": torch.randn(2, 2)}
+    torch.save({"actor_state_dict": w, "critic_state_dict": w, "iter": 1, "optimizer_state_dict": {}}, tmp_path / "a.pt")
+    strip_checkpoint(tmp_path / "a.pt", tmp_path / "b.pt")
+    with pytest.raises(ValueError, match="weights only.*init_checkpoint"):
+        StandUpRunner.resume(object.__new__(StandUpRunner), str(tmp_path / "b.pt"))

@@ -1,0 +1,108 @@
+"""Print a training run's progress as a table, from its metrics.jsonl (written by `logger=jsonl`).
+
+  python tools/run_summary.py logs/g1_hard [--every 25] [--keys Episode/final_pelvis_height ...]
+  python tools/run_summary.py logs/g1_hard logs/g1_soft --plot curves.png   # stages one after another
+
+Rows: every N-th iteration and the last one; columns: mean reward and episode length, the final
+pelvis height of finished episodes, the standing-reward terms and the termination rates.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+DEFAULT_KEYS = (
+    "Train/mean_reward",
+    "Train/mean_episode_length",
+    "Episode/final_pelvis_height",
+    "Episode_Reward/stand_height",
+    "Episode_Reward/upright",
+    "Episode_Reward/pose",
+    "Episode_Termination/pelvis_height",
+    "Policy/mean_std",
+    "Perf/total_fps",
+)
+
+
+def read_metrics(path: Path) -> list[dict]:
+    f = path / "metrics.jsonl" if path.is_dir() else path
+    if not f.exists():
+        raise SystemExit(f"run_summary: no metrics file at {f} (train with logger=jsonl)")
+    rows = []
+    for n, line in enumerate(f.read_text().splitlines(), 1):
+        if line.strip():
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError as e:
+                raise SystemExit(f"run_summary: {f}:{n} is not JSON ({e})") from None
+    if not rows:
+        raise SystemExit(f"run_summary: {f} is empty")
+    return rows
+
+
+def table(rows: list[dict], keys, every: int) -> str:
+    keep = [r for i, r in enumerate(rows) if i % every == 0 or i == len(rows) - 1]
+    short = [k.split("/", 1)[-1][:14] for k in keys]
+    out = ["| iter | " + " | ".join(short) + " |", "|---" * (len(keys) + 1) + "|"]
+    for r in keep:
+        cells = []
+        for k in keys:
+            v = r.get(k)
+            cells.append("-" if v is None else f"{v:.4g}")
+        out.append(f"| {r.get('iteration', '?')} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+def plot(runs: list[tuple[str, list[dict]]], keys, path: Path) -> None:
+    """One panel per key against the cumulative iteration; runs (stages) follow each other."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(keys), 1, figsize=(8, 1.9 * len(keys)), sharex=True, squeeze=False)
+    offset = 0
+    for name, rows in runs:
+        its = [offset + r.get("iteration", i) for i, r in enumerate(rows)]
+        for ax, k in zip(axes[:, 0], keys):
+            pts = [(x, r[k]) for x, r in zip(its, rows) if k in r]
+            if pts:
+                ax.plot(*zip(*pts), label=name, lw=1.2)
+        offset = its[-1] + 1
+    for ax, k in zip(axes[:, 0], keys):
+        ax.set_ylabel(k.split("/", 1)[-1], fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    axes[-1, 0].set_xlabel("PPO iteration (stages one after another)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("runs", type=Path, nargs="+", help="run folders (or their metrics.jsonl)")
+    p.add_argument("--every", type=int, default=25)
+    p.add_argument("--keys", nargs="+", default=list(DEFAULT_KEYS))
+    p.add_argument("--plot", type=Path, help="also write the curves of --keys to this image")
+    a = p.parse_args(argv)
+    if a.every < 1:
+        raise SystemExit("run_summary: --every must be >= 1")
+    runs = [(r.name if r.is_dir() else r.parent.name, read_metrics(r)) for r in a.runs]
+    for name, rows in runs:
+        if len(runs) > 1:
+            print(f"\n{name}")
+        print(table(rows, a.keys, a.every))
+        fps = [r["Perf/total_fps"] for r in rows if "Perf/total_fps" in r]
+        if fps:
+            print(f"{len(rows)} iterations, mean {sum(fps) / len(fps):,.0f} policy steps/s")
+    if a.plot:
+        plot(runs, a.keys, a.plot)
+        print(f"wrote {a.plot}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
