@@ -44,8 +44,9 @@ class EnvCfg:
     # per-step rewards (Table I) sum to ~4 a step, ~700 a discounted episode at gamma 0.995: a critic
     # that has to fit that with clipped gradients never catches up and the policy stays on the floor
     # (measured: 196 iterations at 8192 worlds, value loss 1488 -> 201, pelvis height unchanged).
-    # The paper normalises rewards instead (SB3 VecNormalize); a constant scale keeps the optimum and
-    # needs no state. Logged Episode_Reward/* are the unscaled per-step means, in Table I's units.
+    # The paper normalises rewards instead (SB3 VecNormalize); a constant scale keeps the optimum, needs
+    # no state, and (rsl_rl normalises advantages) changes only what the critic has to fit. Logged
+    # Episode_Reward/* are the unscaled per-step means, in Table I's units.
     reward_scale: float | None = None
     stand_time: float = 2.0  # standing interval after the reference ends [s]
     phase_gate: PhaseGateCfg = field(default_factory=PhaseGateCfg)
@@ -61,7 +62,7 @@ class AgentCfg:
     """rsl_rl OnPolicyRunner + PPO settings (paper, Sec. II-A, scaled to thousands of GPU worlds)."""
 
     # The shipped g1_hard_default policy: 4096 worlds x 24 steps x 720 iterations = 70.8 M samples
-    # (the paper: ~70 M), 10.3 min on one H100 (policies/README.md).
+    # (the paper: ~70 M), 620 s on one H100 as two resumed commands (policies/README.md).
     num_envs: int = 4096
     num_steps_per_env: int = 24
     max_iterations: int = 720
