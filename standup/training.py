@@ -94,9 +94,7 @@ class StandUpRunner(OnPolicyRunner):
         saved = self.alg.save()
         saved["iter"] = self.current_learning_iteration
         saved["infos"] = infos
-        tmp = f"{path}.tmp{os.getpid()}"
-        torch.save(saved, tmp)
-        os.replace(tmp, path)  # a killed run never leaves a half-written checkpoint
+        atomic_save(saved, path)
         self.logger.save_model(path, self.current_learning_iteration)
 
     def resume(self, path: str) -> None:
@@ -124,10 +122,15 @@ def strip_checkpoint(src: str | Path, dst: str | Path) -> dict:
     if missing:
         raise ValueError(f"{src} is not an rsl_rl checkpoint (missing {sorted(missing)})")
     slim = {k: v for k, v in saved.items() if k != "optimizer_state_dict"}
-    tmp = f"{dst}.tmp{os.getpid()}"
-    torch.save(slim, tmp)
-    os.replace(tmp, dst)
+    atomic_save(slim, dst)
     return slim
+
+
+def atomic_save(obj, path: str | Path) -> None:
+    """torch.save through a temporary file: a killed process never leaves a half-written checkpoint."""
+    tmp = f"{path}.tmp{os.getpid()}"
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
 
 
 def latest_checkpoint(run_dir: str | Path) -> Path:
