@@ -257,9 +257,9 @@ def test_plots_are_written(tmp_path):
         assert p.stat().st_size > 10_000
 
 
-def _write(dir_, label=None, **metrics):
+def _write(dir_, label=None, summary=None, **metrics):
     dir_.mkdir()
-    M.write_metrics_json(dict(label=label, metrics=metrics, summary=dict(success_ci95=[0.49, 0.94])), dir_)
+    M.write_metrics_json({"label": label, "metrics": metrics, "summary": summary or {"success_ci95": [0.49, 0.94]}}, dir_)
     return dir_
 
 
@@ -276,6 +276,13 @@ def test_compare_table(tmp_path):
     assert rows["Aggregate RMS error [rad]"] == "| Aggregate RMS error [rad] | 0.1571 | 0.1560 | 0.1571 | 0.1560 |"
     assert rows["Final pelvis height [m]"] == "| Final pelvis height [m] | 0.059 | 0.792 | 0.059 | 0.792 |"
     assert "| 39.4 |" in rows["Max penetration [mm]"] and rows["Max penetration [mm]"].count("–") == 3
-    assert "80% [49%, 94%]" in rows["Success rate"]
+    assert "80.0% [49.0%, 94.0%]" in rows["Success rate"]
     assert "Time to stand [s]" not in rows  # no column has it
     assert "Paper" not in C.compare([a, b]).splitlines()[0]
+
+
+def test_compare_table_gives_counts_and_a_readable_interval_for_many_worlds(tmp_path):
+    ci = list(M.wilson_interval(0, 1000))
+    a = _write(tmp_path / "noisy", success_rate=0.0, summary={"num_worlds": 1000, "successes": 0, "success_ci95": ci})
+    row = next(line for line in C.compare([a]).splitlines() if line.startswith("| Success rate"))
+    assert row == "| Success rate | 0/1000 = 0.0% [0.0%, 0.4%] |"  # the upper bound is 0.38 %, not "0%"

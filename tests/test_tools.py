@@ -47,6 +47,21 @@ def test_run_summary_names_a_bad_file(tmp_path):
     assert p.returncode != 0 and "metrics.jsonl:2 is not JSON" in p.stderr
 
 
+def test_run_summary_x_axes_chain_stages_or_overlay_runs():
+    sys.path.insert(0, str(ROOT / "tools"))
+    from run_summary import x_axes
+
+    runs = [("hard", [{"iteration": i} for i in range(3)]), ("soft", [{"iteration": i} for i in range(2)])]
+    assert x_axes(runs, overlay=False) == [[0, 1, 2], [3, 4]]  # the soft stage continues the hard one
+    assert x_axes(runs, overlay=True) == [[0, 1, 2], [0, 1]]  # an ablation beside its baseline
+
+
+def test_run_summary_overlay_needs_a_plot(tmp_path):
+    (tmp_path / "metrics.jsonl").write_text('{"iteration": 0}\n')
+    p = tool("tools/run_summary.py", str(tmp_path), "--overlay")
+    assert p.returncode != 0 and "--overlay only changes the plot" in p.stderr
+
+
 def test_ship_policy_drops_the_optimiser_and_copies_the_config(tmp_path):
     run = tmp_path / "run"
     run.mkdir()

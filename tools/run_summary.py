@@ -2,6 +2,7 @@
 
   python tools/run_summary.py logs/g1_hard [--every 25] [--keys Episode/final_pelvis_height ...]
   python tools/run_summary.py logs/g1_hard logs/g1_soft --plot curves.png   # stages one after another
+  python tools/run_summary.py logs/g1_hard logs/track_hard --overlay --plot ablation.png  # runs side by side
 
 Rows: every N-th iteration and the last one; columns: mean reward and episode length, the final
 pelvis height of finished episodes, the standing-reward terms and the termination rates.
@@ -56,27 +57,36 @@ def table(rows: list[dict], keys, every: int) -> str:
     return "\n".join(out)
 
 
-def plot(runs: list[tuple[str, list[dict]]], keys, path: Path) -> None:
-    """One panel per key against the cumulative iteration; runs (stages) follow each other."""
+def x_axes(runs: list[tuple[str, list[dict]]], overlay: bool) -> list[list[int]]:
+    """Each run's iterations on the plot's x axis: one after another (stages of one training), or
+    all from their own iteration numbers (``overlay``: an ablation beside its baseline, seeds)."""
+    axes, offset = [], 0
+    for _, rows in runs:
+        its = [offset + r.get("iteration", i) for i, r in enumerate(rows)]
+        axes.append(its)
+        if not overlay:
+            offset = its[-1] + 1
+    return axes
+
+
+def plot(runs: list[tuple[str, list[dict]]], keys, path: Path, overlay: bool = False) -> None:
+    """One panel per key against the iteration (see ``x_axes``)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(len(keys), 1, figsize=(8, 1.9 * len(keys)), sharex=True, squeeze=False)
-    offset = 0
-    for name, rows in runs:
-        its = [offset + r.get("iteration", i) for i, r in enumerate(rows)]
+    for (name, rows), its in zip(runs, x_axes(runs, overlay)):
         for ax, k in zip(axes[:, 0], keys):
             pts = [(x, r[k]) for x, r in zip(its, rows) if k in r]
             if pts:
                 ax.plot(*zip(*pts), label=name, lw=1.2)
-        offset = its[-1] + 1
     for ax, k in zip(axes[:, 0], keys):
         ax.set_ylabel(k.split("/", 1)[-1], fontsize=8)
         ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
-    axes[-1, 0].set_xlabel("PPO iteration (stages one after another)")
+    axes[-1, 0].set_xlabel("PPO iteration" + ("" if overlay else " (stages one after another)"))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -88,9 +98,13 @@ def main(argv=None):
     p.add_argument("--every", type=int, default=25)
     p.add_argument("--keys", nargs="+", default=list(DEFAULT_KEYS))
     p.add_argument("--plot", type=Path, help="also write the curves of --keys to this image")
+    p.add_argument("--overlay", action="store_true",
+                   help="plot the runs on one iteration axis (compare runs) instead of one after another (stages)")
     a = p.parse_args(argv)
     if a.every < 1:
         raise SystemExit("run_summary: --every must be >= 1")
+    if a.overlay and not a.plot:
+        raise SystemExit("run_summary: --overlay only changes the plot; add --plot <file.png>")
     runs = [(r.name if r.is_dir() else r.parent.name, read_metrics(r)) for r in a.runs]
     for name, rows in runs:
         if len(runs) > 1:
@@ -100,7 +114,7 @@ def main(argv=None):
         if fps:
             print(f"{len(rows)} iterations, mean {sum(fps) / len(fps):,.0f} policy steps/s")
     if a.plot:
-        plot(runs, a.keys, a.plot)
+        plot(runs, a.keys, a.plot, overlay=a.overlay)
         print(f"wrote {a.plot}")
 
 

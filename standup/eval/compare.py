@@ -16,7 +16,7 @@ ROWS = (
     ("Motion completion", "completion_rate", "{:.0%}"),
     ("Max penetration [mm]", "max_penetration_mm", "{:.1f}"),
     ("Time to stand [s]", "time_to_stand_s", "{:.2f}"),
-    ("Success rate", "success_rate", "{:.0%}"),
+    ("Success rate", "success_rate", "{:.1%}"),
 )
 
 PAPER = {  # Table II of the paper, one representative trajectory on compliant ground
@@ -40,9 +40,11 @@ def load_runs(paths) -> list[tuple[str, dict]]:
     for p in map(Path, paths):
         m = read_metrics_json(p)
         values = dict(m.get("metrics", m))
-        ci = m.get("summary", {}).get("success_ci95")
-        if ci:
-            values["_success_ci95"] = ci
+        summary = m.get("summary", {})
+        if summary.get("success_ci95"):
+            values["_success_ci95"] = summary["success_ci95"]
+        if summary.get("num_worlds"):
+            values["_successes"] = (summary.get("successes"), summary["num_worlds"])
         runs.append((run_label(p, m), values))
     return runs
 
@@ -52,9 +54,14 @@ def _cell(values: dict, key: str, fmt: str) -> str:
     if v is None or isinstance(v, str):
         return MISSING if v is None else v
     text = fmt.format(v)
+    if key != "success_rate":
+        return text
+    k, n = values.get("_successes", (None, None))
+    if k is not None:
+        text = f"{k}/{n} = {text}"
     ci = values.get("_success_ci95")
-    if key == "success_rate" and ci and None not in ci:
-        text += f" [{ci[0]:.0%}, {ci[1]:.0%}]"
+    if ci and None not in ci:  # one decimal: 0 of 1000 worlds is [0.0%, 0.4%], not [0%, 0%]
+        text += f" [{ci[0]:.1%}, {ci[1]:.1%}]"
     return text
 
 
