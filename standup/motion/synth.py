@@ -109,8 +109,9 @@ def planted_frame(ctx: Ctx, q: np.ndarray, targets: dict, seed: np.ndarray | Non
         for side in LEGS:
             q[ctx.leg_qadr[side]] = seed[ctx.leg_qadr[side]]
     q = leg_ik(ctx, q, targets)
-    if "arms" in dict(fixes):
-        q = lift_limb(ctx, q, "arms", dict(fixes)["arms"])
+    arm_joint = dict(fixes).get("arms")
+    if arm_joint:
+        q = lift_limb(ctx, q, "arms", arm_joint)
     lift = -ctx.lowest(q, "nonfoot")
     if lift > 0:
         q[2] += lift
