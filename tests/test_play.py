@@ -6,6 +6,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -31,6 +34,7 @@ def test_play_and_compare(tmp_path):
                  "snapshots.png", "standup.mp4"):
         assert (a / name).stat().st_size > 0, name
     m = json.loads((a / "metrics.json").read_text())
+    assert m["actions"] == "deterministic"
     assert m["label"] == "untrained" and m["floor"]["name"] == "soft" and m["num_worlds"] == 2
     k = m["metrics"]
     for key in ("rms_joint_error_rad", "final_pelvis_height_m", "max_pelvis_height_m", "final_uprightness",
@@ -44,3 +48,23 @@ def test_play_and_compare(tmp_path):
     table = run("tools/compare.py", str(a), str(b), "--paper")
     assert "untrained" in table and "reference_pd@soft" in table and "Final pelvis height" in table
     assert "0.792" in table  # the paper's complete-reward column
+
+
+    # stochastic=true samples the action distribution: two worlds from the same start act differently
+    c = tmp_path / "sampled"
+    run("tools/play.py", f"checkpoint={ckpt}", "device=cpu", "floor=soft", "num_envs=2", f"out={c}", "video=false",
+        "snapshots=0", "plots=false", "stochastic=true")
+    same = np.load(a / "rollout.npz")["ctrl"]
+    sampled = np.load(c / "rollout.npz")["ctrl"]
+    assert np.allclose(same[:, 0], same[:, 1], atol=1e-4)  # mean actions, no reset noise: the same worlds
+    assert np.abs(sampled[:, 0] - sampled[:, 1]).max() > 0.1
+    m = json.loads((c / "metrics.json").read_text())
+    assert m["actions"] == "stochastic" and m["label"].endswith("+stochastic")
+
+
+def test_stochastic_needs_a_policy():
+    sys.path.insert(0, str(ROOT))
+    from standup.eval.play_job import run as play
+
+    with pytest.raises(ValueError, match="stochastic=true samples the policy"):
+        play(checkpoint="none", stochastic=True, device="cpu")

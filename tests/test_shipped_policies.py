@@ -22,7 +22,7 @@ def play(tmp_path, *args):
     return json.loads((out / "metrics.json").read_text())
 
 
-@pytest.mark.parametrize("name", ["g1_hard_default", "g1_soft_default"])
+@pytest.mark.parametrize("name", ["g1_hard_default", "g1_soft_default", "ablation_track_only_soft"])
 def test_shipped_files_are_small_weights_with_their_config(name):
     import torch
 
@@ -48,3 +48,13 @@ def test_shipped_hard_policy_stands_on_hard_floor(tmp_path):
     k = m["metrics"]
     assert m["label"] == "g1_hard@hard"
     assert abs(k["final_pelvis_height_m"] - STAND_HEIGHT) < 0.03 and k["final_uprightness"] > 0.98
+
+
+def test_shipped_ablation_falls_with_its_mean_action_and_stands_with_sampled_actions(tmp_path):
+    """Table II's tracking-only column: the mean action follows the reference up, then falls once it
+    ends; the same policy with its training-time action noise stays up (policies/README.md)."""
+    ckpt = f"checkpoint={POLICIES / 'ablation_track_only_soft.pt'}"
+    k = play(tmp_path / "mean", ckpt, "floor=soft")["metrics"]
+    assert k["max_pelvis_height_m"] > 0.7 and k["final_pelvis_height_m"] < 0.3 and k["success_rate"] == 0.0
+    m = play(tmp_path / "sampled", ckpt, "floor=soft", "stochastic=true", "num_envs=4")
+    assert m["actions"] == "stochastic" and m["summary"]["successes"] >= 3, m["summary"]

@@ -56,6 +56,19 @@ def test_run_summary_x_axes_chain_stages_or_overlay_runs():
     assert x_axes(runs, overlay=True) == [[0, 1, 2], [0, 1]]  # an ablation beside its baseline
 
 
+def test_run_summary_keeps_the_rows_of_a_resumed_run(tmp_path):
+    # killed after iteration 4, resumed from model_2.pt: iterations 3 and 4 ran twice
+    its = [0, 1, 2, 3, 4, 3, 4, 5]
+    lines = [json.dumps({"iteration": it, "Train/mean_reward": float(n)}) for n, it in enumerate(its)]
+    (tmp_path / "metrics.jsonl").write_text("\n".join(lines) + "\n")
+    sys.path.insert(0, str(ROOT / "tools"))
+    from run_summary import read_metrics
+
+    rows = read_metrics(tmp_path)
+    assert [r["iteration"] for r in rows] == [0, 1, 2, 3, 4, 5]
+    assert [r["Train/mean_reward"] for r in rows][3:] == [5.0, 6.0, 7.0]  # the second pass of 3 and 4
+
+
 def test_run_summary_overlay_needs_a_plot(tmp_path):
     (tmp_path / "metrics.jsonl").write_text('{"iteration": 0}\n')
     p = tool("tools/run_summary.py", str(tmp_path), "--overlay")

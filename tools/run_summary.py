@@ -41,7 +41,20 @@ def read_metrics(path: Path) -> list[dict]:
                 raise SystemExit(f"run_summary: {f}:{n} is not JSON ({e})") from None
     if not rows:
         raise SystemExit(f"run_summary: {f} is empty")
-    return rows
+    return drop_redone(rows)
+
+
+def drop_redone(rows: list[dict]) -> list[dict]:
+    """A resumed run repeats the iterations after its last checkpoint (a run killed at 316 and
+    resumed from model_310.pt logs 311-316 twice): keep the rows of the run that continued."""
+    kept: list[dict] = []
+    for r in rows:
+        it = r.get("iteration")
+        if it is not None:
+            while kept and kept[-1].get("iteration") is not None and kept[-1]["iteration"] >= it:
+                kept.pop()
+        kept.append(r)
+    return kept
 
 
 def table(rows: list[dict], keys, every: int) -> str:

@@ -1,5 +1,6 @@
-"""The body of tools/play.py: load a checkpoint and its config, roll the policy out deterministically
-(or with reset noise over many worlds), and write metrics, plots, snapshots and a video."""
+"""The body of tools/play.py: load a checkpoint and its config, roll the policy out with its mean
+action (or, ``stochastic=true``, sampled as in training), on one world or with reset noise over many,
+and write metrics, plots, snapshots and a video."""
 
 from __future__ import annotations
 
@@ -93,11 +94,12 @@ def rollout(env, policy, label: str, progress_every: int = 100):
     return rec.finish()
 
 
-def write_outputs(env, r, out: Path, video: bool, snapshots: int, save_rollout: bool = True, plots: bool = True):
+def write_outputs(env, r, out: Path, video: bool, snapshots: int, save_rollout: bool = True, plots: bool = True,
+                  actions: str = "deterministic"):
     from standup.eval import metrics as M
 
     out.mkdir(parents=True, exist_ok=True)
-    met = M.compute_metrics(r)
+    met = {**M.compute_metrics(r), "actions": actions}
     M.write_metrics_json(met, out / "metrics.json")
     written = [out / "metrics.json"]
     if save_rollout:
@@ -131,7 +133,7 @@ def zero_policy(obs):
 
 def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", noise_q=None, noise_qd=None,
         video=True, snapshots=6, label=None, save_rollout=None, plots=True, seed=0, task="g1_soft",
-        **overrides) -> dict:
+        stochastic=False, **overrides) -> dict:
     from standup.envs.standup_env import StandUpEnv
 
     if isinstance(checkpoint, str) and checkpoint.lower() == "none":  # the reference through the PD actuators
@@ -151,17 +153,25 @@ def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", nois
     if noise_q is not None or noise_qd is not None:
         frames = 6
     set_reset_noise(task, q, qd, frames)
-    label = label or f"{'reference_pd' if cfg_path is None else task.task_name}@{task.env.floor.name}"
+    if stochastic and cfg_path is None:
+        raise ValueError("stochastic=true samples the policy's action distribution: give a checkpoint, not none")
+    label = label or (f"{'reference_pd' if cfg_path is None else task.task_name}@{task.env.floor.name}"
+                      + ("+stochastic" if stochastic else ""))
     out = Path(out or Path("logs") / "play" / f"{ckpt.stem}_{task.env.floor.name}_{time.strftime('%Y%m%d_%H%M%S')}")
     torch.manual_seed(int(seed))
     env = StandUpEnv(task.env, num_envs=int(num_envs), device=device)
     policy = zero_policy if cfg_path is None else load_policy(env, task, ckpt)
+    if stochastic:  # actions sampled as in training (mean + exploration noise), not the mean action
+        mean_policy = policy
+        policy = lambda obs: mean_policy(obs, stochastic_output=True)
     print(f"[play] {ckpt} task={task.task_name} floor={task.env.floor.name} motion={env.motion.source} "
-          f"worlds={env.num_envs} noise_q={q} noise_qd={qd} device={env.device}", flush=True)
+          f"worlds={env.num_envs} noise_q={q} noise_qd={qd} actions={'stochastic' if stochastic else 'mean'} "
+          f"device={env.device}", flush=True)
     r = rollout(env, policy, label)
     if save_rollout is None:  # a many-world rollout is large (T x N x 36 floats): keep only its metrics
         save_rollout = r.num_worlds <= 16
-    met, written = write_outputs(env, r, out, video=video, snapshots=snapshots, save_rollout=save_rollout, plots=plots)
+    met, written = write_outputs(env, r, out, video=video, snapshots=snapshots, save_rollout=save_rollout, plots=plots,
+                                 actions="stochastic" if stochastic else "deterministic")
     print(json.dumps({"metrics": met.get("metrics"), "summary": met.get("summary")}, indent=1, default=str))
     print("[play] wrote " + ", ".join(str(p) for p in written), flush=True)
     return met
