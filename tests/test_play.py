@@ -49,7 +49,6 @@ def test_play_and_compare(tmp_path):
     assert "untrained" in table and "reference_pd@soft" in table and "Final pelvis height" in table
     assert "0.792" in table  # the paper's complete-reward column
 
-
     # stochastic=true samples the action distribution: two worlds from the same start act differently
     c = tmp_path / "sampled"
     run("tools/play.py", f"checkpoint={ckpt}", "device=cpu", "floor=soft", "num_envs=2", f"out={c}", "video=false",
