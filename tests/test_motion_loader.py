@@ -258,7 +258,43 @@ def test_convert_tool(tmp_path, real):
                          capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
     assert "frames 1047" in res.stdout and "clipped to the limits: 0" in res.stdout
+    assert "floor support" in res.stdout and "the hands alone in" in res.stdout
     assert np.array_equal(Motion.load(out).qpos, real[0].qpos)
     bad = subprocess.run([sys.executable, str(ROOT / "tools" / "convert_motion.py"), str(REAL), str(out), "--fps", "-1"],
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "fps must be positive" in bad.stderr
+
+
+# ---------------------------------------------------------------- floor support of a reference
+
+
+def test_default_motion_is_always_held_up_by_more_than_the_hands(model):
+    from standup.motion.checks import floor_support
+
+    rep = floor_support(load_motion("default", model), model)
+    assert rep["frames"] == 937 and rep["floating_frames"] == 0 and rep["hands_only_frames"] == 0
+    assert "pelvis" in rep["bodies"][0]  # lying on its back
+
+
+def test_floor_support_counts_floating_frames(model):
+    from standup.motion.checks import floor_support
+
+    m = load_motion("default", model)
+    qpos = m.qpos.copy()
+    qpos[100:160, 2] += 0.5  # 60 frames half a metre up
+    rep = floor_support(Motion.from_qpos(model, qpos, m.fps), model)
+    assert rep["floating_frames"] == 60 and rep["floating_s"] == pytest.approx(60 / m.fps)
+    assert all(not b for b in rep["bodies"][100:160]) and rep["bodies"][99]
+
+
+@needs_real
+def test_real_clip_rests_on_one_hand_after_the_height_correction(real, model):
+    """The authors' clip in this model: a hand goes through the floor before the rise, so the default
+    height correction lifts the body until that hand alone touches (policies/README.md)."""
+    from standup.motion.checks import floor_support
+
+    rep = floor_support(real[0], model)
+    assert rep["floating_frames"] == 0 and rep["longest_hands_only_s"] > 1.0
+    assert 2.0 < rep["longest_hands_only_from_s"] < 3.5
+    frame = real[0].frame_index(3.6)
+    assert rep["bodies"][frame] and all("wrist" in b or "hand" in b for b in rep["bodies"][frame])

@@ -4,7 +4,8 @@
     python tools/convert_motion.py in.csv out.npz [--fps 120] [--height ground|lift|constant|none]
 
 Prints frames, duration, root height at start and end, the lowest body point over the motion
-before and after the height correction, the final foot clearance, and the joint-limit clipping count.
+before and after the height correction, the final foot clearance, the joint-limit clipping count,
+and what holds the corrected reference up (frames touching the floor with nothing, or the hands alone).
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from standup.motion import MotionFormatError, read_bones_csv  # noqa: E402
-from standup.motion.bones import HEIGHT_MODES  # noqa: E402
+from standup.motion.bones import HEIGHT_MODES, default_model  # noqa: E402
+from standup.motion.checks import floor_support, format_support  # noqa: E402
 
 
 def summary(info: dict) -> str:
@@ -48,6 +50,7 @@ def main(argv=None) -> int:
     motion.save(args.out)
     print(f"wrote {args.out}")
     print(summary(info))
+    print(format_support(floor_support(motion, default_model())))
     return 0
 
 

@@ -47,6 +47,43 @@ def kinematic_report(motion: Motion, model: mujoco.MjModel, weight_bearing_from:
     return rep
 
 
+HAND_BODIES = ("wrist", "hand")  # body-name fragments of the G1's hands
+
+
+def floor_support(motion: Motion, model: mujoco.MjModel, touch: float = 0.02) -> dict:
+    """What holds the reference up: per frame, the bodies with a collision geom within ``touch`` [m]
+    of the floor. A stand-up always has something on the floor; a frame touching nothing floats, and
+    a frame touching with the hands alone is a handstand the robot cannot hold (for example a clip
+    whose height correction lifted the body until only a penetrating hand reached the floor).
+
+    Returns the frame counts and seconds of both, the longest hands-only stretch [s] and where it
+    starts [s], and ``bodies``: the touching body names of every frame.
+    """
+    geoms = robot_collision_geoms(model)
+    near = floor_clearance(model, motion.qpos, geoms) < touch
+    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(model.geom_bodyid[g])) for g in geoms]
+    hand = np.array([any(h in n for h in HAND_BODIES) for n in names])
+    floating = ~near.any(axis=1)
+    hands_only = near.any(axis=1) & ~(near & ~hand).any(axis=1)
+    run, best, best_start = 0, 0, 0
+    for i, h in enumerate(hands_only):
+        run = run + 1 if h else 0
+        if run > best:
+            best, best_start = run, i - run + 1
+    return {"touch": touch, "frames": motion.num_frames,
+            "floating_frames": int(floating.sum()), "floating_s": float(floating.sum() / motion.fps),
+            "hands_only_frames": int(hands_only.sum()), "hands_only_s": float(hands_only.sum() / motion.fps),
+            "longest_hands_only_s": best / motion.fps, "longest_hands_only_from_s": best_start / motion.fps,
+            "bodies": [sorted({names[j] for j in np.flatnonzero(row)}) for row in near]}
+
+
+def format_support(rep: dict) -> str:
+    return (f"floor support (a body within {rep['touch'] * 100:g} cm of the floor): nothing in "
+            f"{rep['floating_frames']} frames ({rep['floating_s']:.2f} s), the hands alone in "
+            f"{rep['hands_only_frames']} frames ({rep['hands_only_s']:.2f} s; longest {rep['longest_hands_only_s']:.2f} s "
+            f"from {rep['longest_hands_only_from_s']:.2f} s)")
+
+
 def self_penetration(model: mujoco.MjModel, qpos: np.ndarray) -> tuple[float, int, str]:
     """Deepest robot-robot contact penetration [m] (>= 0) over the frames, its frame and geom pair."""
     d = mujoco.MjData(model)
