@@ -42,15 +42,17 @@ def main(argv=None) -> int:
     ap.add_argument("--height", choices=HEIGHT_MODES, default="ground")
     ap.add_argument("--root-pos-scale", type=float, default=0.01, help="file units -> m (default 0.01: cm)")
     args = ap.parse_args(argv)
+    model = default_model()
     try:
-        motion, info = read_bones_csv(args.csv, fps=args.fps, height=args.height, root_pos_scale=args.root_pos_scale)
+        motion, info = read_bones_csv(args.csv, model, fps=args.fps, height=args.height,
+                                      root_pos_scale=args.root_pos_scale)
     except (MotionFormatError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     motion.save(args.out)
     print(f"wrote {args.out}")
     print(summary(info))
-    print(format_support(floor_support(motion, default_model())))
+    print(format_support(floor_support(motion, model)))
     return 0
 
 

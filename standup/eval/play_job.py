@@ -155,6 +155,7 @@ def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", nois
     set_reset_noise(task, q, qd, frames)
     if stochastic and cfg_path is None:
         raise ValueError("stochastic=true samples the policy's action distribution: give a checkpoint, not none")
+    actions = "stochastic" if stochastic else "deterministic"
     label = label or (f"{'reference_pd' if cfg_path is None else task.task_name}@{task.env.floor.name}"
                       + ("+stochastic" if stochastic else ""))
     out = Path(out or Path("logs") / "play" / f"{ckpt.stem}_{task.env.floor.name}_{time.strftime('%Y%m%d_%H%M%S')}")
@@ -165,13 +166,13 @@ def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", nois
         mean_policy = policy
         policy = lambda obs: mean_policy(obs, stochastic_output=True)
     print(f"[play] {ckpt} task={task.task_name} floor={task.env.floor.name} motion={env.motion.source} "
-          f"worlds={env.num_envs} noise_q={q} noise_qd={qd} actions={'stochastic' if stochastic else 'mean'} "
+          f"worlds={env.num_envs} noise_q={q} noise_qd={qd} actions={actions} "
           f"device={env.device}", flush=True)
     r = rollout(env, policy, label)
     if save_rollout is None:  # a many-world rollout is large (T x N x 36 floats): keep only its metrics
         save_rollout = r.num_worlds <= 16
     met, written = write_outputs(env, r, out, video=video, snapshots=snapshots, save_rollout=save_rollout, plots=plots,
-                                 actions="stochastic" if stochastic else "deterministic")
+                                 actions=actions)
     print(json.dumps({"metrics": met.get("metrics"), "summary": met.get("summary")}, indent=1, default=str))
     print("[play] wrote " + ", ".join(str(p) for p in written), flush=True)
     return met
