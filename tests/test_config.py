@@ -43,8 +43,9 @@ def test_tasks_read_like_the_paper():
 def test_overrides_reach_every_term_and_the_floor():
     cfg = compose("config", overrides=["task=g1_hard", "floor=soft", "env.rewards.upright.weight=3",
                                        "env.rewards.pose.params.scale=6", "env.floor.solref=[0.05,1]",
-                                       "motion=/data/clip.csv", "agent.max_iterations=7"])
+                                       "motion=/data/clip.csv", "env.motion_height=body", "agent.max_iterations=7"])
     t = to_task(cfg)
+    assert t.env.motion_height == "body" and to_task(compose("config")).env.motion_height == "ground"
     assert t.env.floor.name == "soft" and t.env.floor.solref == [0.05, 1.0]
     assert t.env.rewards["upright"].weight == 3 and t.env.rewards["pose"].params["scale"] == 6
     assert t.env.motion == "/data/clip.csv" and t.agent.max_iterations == 7

@@ -298,3 +298,78 @@ def test_real_clip_rests_on_one_hand_after_the_height_correction(real, model):
     assert 2.0 < rep["longest_hands_only_from_s"] < 3.5
     frame = real[0].frame_index(3.6)
     assert rep["bodies"][frame] and all("wrist" in b or "hand" in b for b in rep["bodies"][frame])
+
+
+# ---------------------------------------------------------------- hands put back on the floor (height="body")
+
+
+def test_lift_hands_bends_only_the_arm_of_a_hand_below_the_floor(model):
+    from standup.motion.kinematics import hand_geoms, robot_collision_geoms
+    from standup.motion.retarget import lift_hands
+
+    geoms = robot_collision_geoms(model)
+    right = geoms[hand_geoms(model, geoms, "right")]
+    idx = RobotIndex.from_model(model)
+    q = np.tile(idx.fallen_qpos, (3, 1))
+    q[1:, 2] -= 0.04  # frames 1, 2: the whole body 4 cm lower, both hands in the floor
+    q[2, 7 + idx.joint_names.index("right_elbow_joint")] += 0.3
+    out, info = lift_hands(model, q)
+    assert np.array_equal(out[0], q[0])  # frame 0 lies on the floor: nothing to fix
+    assert info["right"]["frames"] == 2 and info["right"]["deepest_before"] < -0.03
+    assert info["right"]["left_after"] < 1e-4 and info["left"]["left_after"] < 1e-4
+    low = floor_clearance(model, out, right).min(axis=1)
+    assert np.all(low > -1e-4) and np.all(floor_clearance(model, q, right).min(axis=1)[1:] < -0.03)
+    arm = {idx.joint_names.index(f"{s}_{j}_joint") for s in ("left", "right")
+           for j in ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow")}
+    others = [7 + j for j in range(len(idx.joint_names)) if j not in arm]
+    assert np.array_equal(out[:, :7], q[:, :7]) and np.array_equal(out[:, others], q[:, others])
+    arm = sorted(arm)
+    assert np.all(out[:, 7:][:, arm] >= idx.ctrl_low[arm]) and np.all(out[:, 7:][:, arm] <= idx.ctrl_high[arm])
+    with pytest.raises(ValueError, match="no joint"):
+        lift_hands(model, q, joints=("shoulder_pitch", "wrist_bend"))
+
+
+@pytest.fixture(scope="module")
+def real_body(model):
+    if not REAL.is_file():
+        pytest.skip(f"{REAL} not present")
+    return read_bones_csv(REAL, model, height="body")
+
+
+def test_real_clip_with_body_height_keeps_the_body_on_the_floor(real, real_body, model):
+    """height="body": the body (not a penetrating hand) sets the height and the arm bends onto the
+    floor, so nothing floats, no frame rests on the hands alone, and the standing end is on its feet."""
+    from standup.motion.checks import floor_support
+
+    motion, info = real_body
+    rep = floor_support(motion, model)
+    assert rep["floating_frames"] == 0 and rep["hands_only_frames"] == 0
+    assert info["min_clearance_before"] < -0.15 and info["min_clearance_after"] > -1e-4
+    assert info["final_foot_clearance_before"] > 0.05 and abs(info["final_foot_clearance_after"]) < 0.01
+    assert info["hands"]["right"]["deepest_before"] < -0.15 and info["hands"]["right"]["left_after"] < 1e-4
+    hand_phase = slice(motion.frame_index(2.5), motion.frame_index(4.6))
+    lift = real[0].root_pos[hand_phase, 2] - motion.root_pos[hand_phase, 2]
+    assert lift.max() > 0.15  # "ground" raised the body on the hand by this much more
+    assert np.array_equal(motion.joint_pos[:, :15], real[0].joint_pos[:, :15])  # legs and waist untouched
+    assert np.abs(motion.joint_vel).max() < 2 * np.abs(real[0].joint_vel).max()  # the fix adds no jump
+
+
+@needs_real
+def test_convert_tool_reports_the_lifted_hands(tmp_path, real_body):
+    out = tmp_path / "body.npz"
+    res = subprocess.run([sys.executable, str(ROOT / "tools" / "convert_motion.py"), str(REAL), str(out),
+                          "--height", "body"], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert "height=body" in res.stdout and "right hand below the floor in" in res.stdout
+    assert "the hands alone in 0 frames" in res.stdout
+    assert np.array_equal(Motion.load(out).qpos, real_body[0].qpos)
+
+
+def test_height_correction_is_for_csv_motions_only(tmp_path, model):
+    m = load_motion("default", model)
+    path = m.save(tmp_path / "stored.npz")
+    assert np.array_equal(load_motion(str(path), model, height="ground").qpos, m.qpos)
+    with pytest.raises(MotionFormatError, match="height='body' corrects a .csv clip"):
+        load_motion(str(path), model, height="body")
+    with pytest.raises(ValueError, match="unknown height correction 'feet'"):
+        load_motion("default", model, height="feet")

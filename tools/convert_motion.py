@@ -1,10 +1,11 @@
 #!/usr/bin/env python
 """Convert a BONES-SEED G1 CSV into the project's motion .npz (preconditioned, with velocities).
 
-    python tools/convert_motion.py in.csv out.npz [--fps 120] [--height ground|lift|constant|none]
+    python tools/convert_motion.py in.csv out.npz [--fps 120] [--height ground|body|lift|constant|none]
 
 Prints frames, duration, root height at start and end, the lowest body point over the motion
 before and after the height correction, the final foot clearance, the joint-limit clipping count,
+with ``--height body`` how far the arms moved to keep the hands out of the floor,
 and what holds the corrected reference up (frames touching the floor with nothing, or the hands alone).
 """
 
@@ -19,6 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from standup.motion import MotionFormatError, read_bones_csv  # noqa: E402
 from standup.motion.bones import HEIGHT_MODES, default_model  # noqa: E402
 from standup.motion.checks import floor_support, format_support  # noqa: E402
+from standup.motion.retarget import format_lift  # noqa: E402
 
 
 def summary(info: dict) -> str:
@@ -52,6 +54,8 @@ def main(argv=None) -> int:
     motion.save(args.out)
     print(f"wrote {args.out}")
     print(summary(info))
+    if info["hands"] is not None:
+        print(format_lift(info["hands"]))
     print(format_support(floor_support(motion, model)))
     return 0
 

@@ -44,7 +44,7 @@ class StandUpEnv(VecEnv):
         self.device = self.sim.torch_device
         self.dt = cfg.sim.frame_skip * float(self.mj_model.opt.timestep)
 
-        motion = load_motion(cfg.motion, self.mj_model)
+        motion = load_motion(cfg.motion, self.mj_model, height=cfg.motion_height)
         self.motion = motion
         dev, f32 = self.device, torch.float32
         self.motion_qpos = torch.as_tensor(motion.qpos, dtype=f32, device=dev)

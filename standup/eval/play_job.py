@@ -43,7 +43,7 @@ def build_task(cfg_path: Path | None, overrides: dict, task_name: str = "g1_soft
         import tasks
 
         cfg = OmegaConf.structured(tasks.make_task(task_name))
-        cfg.env.motion = "default"
+        cfg.env.motion, cfg.env.motion_height = "default", "ground"
     else:
         cfg = OmegaConf.load(cfg_path)
     if "motion" in overrides:

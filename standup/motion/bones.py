@@ -9,7 +9,8 @@ Preconditioning (:func:`read_bones_csv`): cm -> m, deg -> rad, joints mapped by 
 order, joint-limit check (clip within ``limit_margin_deg``, error beyond), first frame aligned to
 the model's ``fallen`` keyframe (position and a world-frame rotation offset), then a per-frame
 height correction computed by forward kinematics of the collision geoms (see
-:func:`height_offsets`).
+:func:`height_offsets`); with ``height="body"`` the hands are then lifted out of the floor by their
+arms (:func:`standup.motion.retarget.lift_hands`).
 """
 
 from __future__ import annotations
@@ -23,9 +24,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from standup.motion.kinematics import (euler_xyz_to_quat, floor_clearance, quat_conj, quat_mul, quat_to_euler_xyz,
-                                       quat_to_mat, robot_collision_geoms)
+from standup.motion.kinematics import (euler_xyz_to_quat, floor_clearance, hand_geoms, quat_conj, quat_mul,
+                                       quat_to_euler_xyz, quat_to_mat, robot_collision_geoms)
 from standup.motion.motion import MIN_FRAMES, Motion, MotionFormatError
+from standup.motion.retarget import lift_hands
 
 FPS = 120.0
 ROOT_POS_SCALE = 0.01  # file units (cm) -> m
@@ -33,7 +35,7 @@ FRAME_COL = "Frame"
 TIME_COLS = ("Time", "time", "timestamp")
 ROOT_POS_COLS = ("root_translateX", "root_translateY", "root_translateZ")
 ROOT_ROT_COLS = ("root_rotateX", "root_rotateY", "root_rotateZ")
-HEIGHT_MODES = ("ground", "lift", "constant", "none")
+HEIGHT_MODES = ("ground", "body", "lift", "constant", "none")
 MAX_START_CLEARANCE = 0.01  # [m] frame-0 clearance that "ground" keeps (so frame 0 stays on the keyframe)
 
 
@@ -175,19 +177,23 @@ def align_to_keyframe(pos: np.ndarray, quat: np.ndarray, key_qpos: np.ndarray) -
 
 
 def height_offsets(lowest: np.ndarray, mode: str = "ground") -> np.ndarray:
-    """Per-frame vertical root offsets dz (T,) [m] from the per-frame lowest collision point (T,) [m].
+    """Per-frame vertical root offsets dz (T,) [m] from the per-frame lowest collision point (T,) [m]
+    (for ``body``: the lowest point of the geoms other than the hands).
 
     ``ground`` (default): every frame's lowest point is put at frame 0's clearance c0 =
         clip(lowest[0], 0, 1 cm): dz = c0 - lowest. A stand-up from the floor has no flight phase
         (something always touches the floor), so this removes both penetration and hovering from
         retargeting errors, and leaves frame 0 on the keyframe. dz is continuous; it has kinks
         where the lowest geom changes (the clip's own noise is larger).
+    ``body``: ``ground`` on the body without the hands: a hand that a retargeter pushed through the
+        floor does not lift the whole body (which would leave it standing on that hand);
+        :func:`read_bones_csv` then lifts such a hand onto the floor by its arm.
     ``lift``: dz = max(0, -lowest): raise only the frames that penetrate, by just enough.
     ``constant``: one offset, max(0, -min lowest), for the whole clip.
     ``none``: no correction (for inspection).
     """
     lowest = np.asarray(lowest, dtype=np.float64)
-    if mode == "ground":
+    if mode in ("ground", "body"):
         return float(np.clip(lowest[0], 0.0, MAX_START_CLEARANCE)) - lowest
     if mode == "lift":
         return np.maximum(0.0, -lowest)
@@ -199,12 +205,13 @@ def height_offsets(lowest: np.ndarray, mode: str = "ground") -> np.ndarray:
 
 
 def clearance_summary(model: mujoco.MjModel, qpos: np.ndarray, foot_geoms) -> dict:
-    """Lowest point of all collision geoms per frame, and of the feet in the last frame [m]."""
+    """Lowest point of all collision geoms per frame (and of those other than the hands), and of the feet
+    in the last frame [m]."""
     clear = floor_clearance(model, qpos)
     geoms = list(robot_collision_geoms(model))
     feet = [geoms.index(g) for g in foot_geoms]
     lowest = clear.min(axis=1)
-    return {"lowest": lowest, "min": float(lowest.min()), "argmin": int(lowest.argmin()),
+    return {"lowest": lowest, "lowest_body": clear[:, ~hand_geoms(model, geoms)].min(axis=1), "min": float(lowest.min()), "argmin": int(lowest.argmin()),
             "final_foot": float(clear[-1, feet].min())}
 
 
@@ -235,8 +242,11 @@ def read_bones_csv(path: str | Path, model: mujoco.MjModel | None = None, fps: f
         pos, quat = align_to_keyframe(pos, quat, idx.fallen_qpos)
     qpos = np.concatenate([pos, quat, joints], axis=1)
     before = clearance_summary(model, qpos, idx.foot_geoms)
-    dz = height_offsets(before["lowest"], height)
+    dz = height_offsets(before["lowest_body" if height == "body" else "lowest"], height)
     qpos[:, 2] += dz
+    hands = None
+    if height == "body":
+        qpos, hands = lift_hands(model, qpos)
     after = clearance_summary(model, qpos, idx.foot_geoms)
     info = {
         "file": str(path), "frames": len(qpos), "fps": rate, "duration": (len(qpos) - 1) / rate,
@@ -245,7 +255,7 @@ def read_bones_csv(path: str | Path, model: mujoco.MjModel | None = None, fps: f
         "final_foot_clearance_before": before["final_foot"],
         "dz_min": float(dz.min()), "dz_max": float(dz.max()), "dz_first": float(dz[0]), "dz_last": float(dz[-1]),
         "min_clearance_after": after["min"], "final_foot_clearance_after": after["final_foot"],
-        "root_z_first": float(qpos[0, 2]), "root_z_last": float(qpos[-1, 2]),
+        "root_z_first": float(qpos[0, 2]), "root_z_last": float(qpos[-1, 2]), "hands": hands,
     }
     source = (f"{path.name} (BONES-SEED csv; aligned to 'fallen'; height={height}: "
               f"dz {dz.min():+.3f}..{dz.max():+.3f} m, lowest point {before['min']:+.3f} -> {after['min']:+.3f} m)")

@@ -8,7 +8,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from standup.motion.kinematics import body_frames, floor_clearance, robot_collision_geoms
+from standup.motion.kinematics import body_frames, floor_clearance, hand_geoms, robot_collision_geoms
 from standup.motion.motion import Motion
 
 
@@ -47,9 +47,6 @@ def kinematic_report(motion: Motion, model: mujoco.MjModel, weight_bearing_from:
     return rep
 
 
-HAND_BODIES = ("wrist", "hand")  # body-name fragments of the G1's hands
-
-
 def floor_support(motion: Motion, model: mujoco.MjModel, touch: float = 0.02) -> dict:
     """What holds the reference up: per frame, the bodies with a collision geom within ``touch`` [m]
     of the floor. A stand-up always has something on the floor; a frame touching nothing floats, and
@@ -62,7 +59,7 @@ def floor_support(motion: Motion, model: mujoco.MjModel, touch: float = 0.02) ->
     geoms = robot_collision_geoms(model)
     near = floor_clearance(model, motion.qpos, geoms) < touch
     names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(model.geom_bodyid[g])) for g in geoms]
-    hand = np.array([any(h in n for h in HAND_BODIES) for n in names])
+    hand = hand_geoms(model, geoms)
     floating = ~near.any(axis=1)
     hands_only = near.any(axis=1) & ~(near & ~hand).any(axis=1)
     run, best, best_start = 0, 0, 0

@@ -137,6 +137,16 @@ def robot_collision_geoms(model: mujoco.MjModel) -> np.ndarray:
                      if model.geom_bodyid[g] != 0 and (model.geom_contype[g] or model.geom_conaffinity[g])])
 
 
+HAND_BODIES = ("wrist", "hand")  # body-name fragments of the G1's hands (its wrist links carry the hand geoms)
+
+
+def hand_geoms(model: mujoco.MjModel, geoms, side: str = "") -> np.ndarray:
+    """Boolean mask over ``geoms``: on a hand body (name holds a HAND_BODIES fragment), and starting with
+    ``side`` ("left"/"right"; "" = both)."""
+    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(model.geom_bodyid[g])) or "" for g in geoms]
+    return np.array([n.startswith(side) and any(h in n for h in HAND_BODIES) for n in names], dtype=bool)
+
+
 def floor_clearance(model: mujoco.MjModel, qpos: np.ndarray, geoms=None, data: mujoco.MjData | None = None
                     ) -> np.ndarray:
     """(T, nq) qpos -> (T, len(geoms)) lowest z [m] of each collision geom, by ``mj_kinematics``."""
