@@ -259,6 +259,7 @@ def test_convert_tool(tmp_path, real):
     assert res.returncode == 0, res.stderr
     assert "frames 1047" in res.stdout and "clipped to the limits: 0" in res.stdout
     assert "floor support" in res.stdout and "the hands alone in" in res.stdout
+    assert "warning: the reference rests on the hands alone for 2.22 s" in res.stdout
     assert np.array_equal(Motion.load(out).qpos, real[0].qpos)
     bad = subprocess.run([sys.executable, str(ROOT / "tools" / "convert_motion.py"), str(REAL), str(out), "--fps", "-1"],
                          capture_output=True, text=True, timeout=60)
@@ -361,7 +362,7 @@ def test_convert_tool_reports_the_lifted_hands(tmp_path, real_body):
                           "--height", "body"], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     assert "height=body" in res.stdout and "right hand below the floor in" in res.stdout
-    assert "the hands alone in 0 frames" in res.stdout
+    assert "the hands alone in 0 frames" in res.stdout and "warning" not in res.stdout
     assert np.array_equal(Motion.load(out).qpos, real_body[0].qpos)
 
 

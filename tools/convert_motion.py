@@ -22,6 +22,8 @@ from standup.motion.bones import HEIGHT_MODES, default_model  # noqa: E402
 from standup.motion.checks import floor_support, format_support  # noqa: E402
 from standup.motion.retarget import format_lift  # noqa: E402
 
+HANDS_ONLY_HINT_S = 0.25  # [s] a longer hands-only stretch prints a hint to use --height body
+
 
 def summary(info: dict) -> str:
     return "\n".join([
@@ -56,7 +58,11 @@ def main(argv=None) -> int:
     print(summary(info))
     if info["hands"] is not None:
         print(format_lift(info["hands"]))
-    print(format_support(floor_support(motion, model)))
+    support = floor_support(motion, model)
+    print(format_support(support))
+    if support["longest_hands_only_s"] > HANDS_ONLY_HINT_S and args.height != "body":
+        print(f"warning: the reference rests on the hands alone for {support['longest_hands_only_s']:.2f} s: a hand "
+              "below the floor set the height; --height body grounds the body and bends that arm onto the floor")
     return 0
 
 
