@@ -363,6 +363,7 @@ def test_convert_tool_reports_the_lifted_hands(tmp_path, real_body):
     assert res.returncode == 0, res.stderr
     assert "height=body" in res.stdout and "right hand below the floor in" in res.stdout
     assert "the hands alone in 0 frames" in res.stdout and "warning" not in res.stdout
+    assert "balance while only the feet touch" in res.stdout
     assert np.array_equal(Motion.load(out).qpos, real_body[0].qpos)
 
 
@@ -374,3 +375,30 @@ def test_height_correction_is_for_csv_motions_only(tmp_path, model):
         load_motion(str(path), model, height="body")
     with pytest.raises(ValueError, match="unknown height correction 'feet'"):
         load_motion("default", model, height="feet")
+
+
+# ---------------------------------------------------------------- static balance while on the feet alone
+
+
+def test_hull_margin_of_a_square():
+    from standup.motion.checks import convex_hull, hull_margin
+
+    pts = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5], [0.2, 0.7]], dtype=float)
+    hull = convex_hull(pts)
+    assert len(hull) == 4 and {tuple(p) for p in hull} == {(0, 0), (1, 0), (1, 1), (0, 1)}
+    assert hull_margin(hull, np.array([0.5, 0.5])) == pytest.approx(0.5)
+    assert hull_margin(hull, np.array([0.9, 0.5])) == pytest.approx(0.1)
+    assert hull_margin(hull, np.array([1.3, 0.5])) == pytest.approx(-0.3)
+
+
+def test_feet_balance_default_motion_vs_the_authors_clip(model, real_body):
+    """The default motion keeps its centre of mass over the feet once it stands on them (outside
+    for at most a few frames at lift-off); the authors' clip leaves the hand with the centre of mass
+    behind the heels and steps while rising (policies/README.md)."""
+    from standup.motion.checks import feet_balance
+
+    default = feet_balance(load_motion("default", model), model)
+    assert default["frames"] > 300 and default["outside_s"] < 0.1
+    clip = feet_balance(real_body[0], model)
+    assert clip["frames"] > 300 and clip["outside_s"] > 0.3 and clip["min_margin"] < -0.03
+    assert 4.7 < clip["min_margin_at_s"] < 5.8

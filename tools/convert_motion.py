@@ -6,7 +6,8 @@
 Prints frames, duration, root height at start and end, the lowest body point over the motion
 before and after the height correction, the final foot clearance, the joint-limit clipping count,
 with ``--height body`` how far the arms moved to keep the hands out of the floor,
-and what holds the corrected reference up (frames touching the floor with nothing, or the hands alone).
+what holds the corrected reference up (frames touching the floor with nothing, or the hands alone)
+and how far inside the feet's support its centre of mass stays while only the feet touch.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from standup.motion import MotionFormatError, read_bones_csv  # noqa: E402
 from standup.motion.bones import HEIGHT_MODES, default_model  # noqa: E402
-from standup.motion.checks import floor_support, format_support  # noqa: E402
+from standup.motion.checks import feet_balance, floor_support, format_balance, format_support  # noqa: E402
 from standup.motion.retarget import format_lift  # noqa: E402
 
 HANDS_ONLY_HINT_S = 0.25  # [s] a longer hands-only stretch prints a hint to use --height body
@@ -63,6 +64,7 @@ def main(argv=None) -> int:
     if support["longest_hands_only_s"] > HANDS_ONLY_HINT_S and args.height != "body":
         print(f"warning: the reference rests on the hands alone for {support['longest_hands_only_s']:.2f} s: a hand "
               "below the floor set the height; --height body grounds the body and bends that arm onto the floor")
+    print(format_balance(feet_balance(motion, model)))
     return 0
 
 

@@ -81,6 +81,74 @@ def format_support(rep: dict) -> str:
             f"from {rep['longest_hands_only_from_s']:.2f} s)")
 
 
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull (H, 2) of (N, 2) points (Andrew's monotone chain)."""
+    pts = sorted(map(tuple, np.asarray(points, dtype=np.float64)))
+    if len(pts) < 3:
+        return np.array(pts)
+
+    def turn(o, a, b):  # z of (a - o) x (b - o): > 0 for a left turn
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    def half(seq):
+        out = []
+        for p in seq:
+            while len(out) >= 2 and turn(out[-2], out[-1], p) <= 0:
+                out.pop()
+            out.append(p)
+        return out[:-1]
+    return np.array(half(pts) + half(reversed(pts)))
+
+
+def hull_margin(hull: np.ndarray, point: np.ndarray) -> float:
+    """Distance [m] from ``point`` to the edges of a convex CCW polygon: > 0 inside, < 0 outside
+    (outside: minus the distance to the farthest-violated edge line)."""
+    edges = np.roll(hull, -1, axis=0) - hull
+    normal = np.stack([-edges[:, 1], edges[:, 0]], axis=1) / np.linalg.norm(edges, axis=1, keepdims=True)
+    return float(((point - hull) * normal).sum(axis=1).min())
+
+
+def feet_balance(motion: Motion, model: mujoco.MjModel, touch: float = 0.02) -> dict:
+    """Static balance of the reference while only the feet touch the floor (hands and body off it).
+
+    Per such frame: the margin [m] of the centre of mass's floor projection inside the convex hull
+    of the touching foot geoms (capsule ends; > 0 inside). A small margin where the hands leave the
+    floor means the rise needs momentum: a robot that lags the reference tips over its heels.
+    Returns the frame count, the seconds with the centre of mass outside the support, the smallest
+    margin and its time [s] (None without such frames).
+    """
+    from standup.sim.scene import RobotIndex
+    idx = RobotIndex.from_model(model)
+    geoms = robot_collision_geoms(model)
+    near = floor_clearance(model, motion.qpos, geoms) < touch
+    feet = np.isin(geoms, idx.foot_geoms)
+    feet_only = near[:, feet].any(axis=1) & ~near[:, ~feet].any(axis=1)
+    d = mujoco.MjData(model)
+    worst, at, outside = None, None, 0
+    for i in np.flatnonzero(feet_only):
+        d.qpos[:] = motion.qpos[i]
+        mujoco.mj_kinematics(model, d)
+        mujoco.mj_comPos(model, d)
+        pts = []
+        for g in geoms[feet & near[i]]:
+            half = d.geom_xmat[g].reshape(3, 3)[:2, 2] * model.geom_size[g][1]
+            pts += [d.geom_xpos[g][:2] + half, d.geom_xpos[g][:2] - half]
+        margin = hull_margin(convex_hull(np.array(pts)), d.subtree_com[1][:2])
+        outside += margin < 0
+        if worst is None or margin < worst:
+            worst, at = margin, i / motion.fps
+    return {"frames": int(feet_only.sum()), "outside_s": outside / motion.fps, "min_margin": worst,
+            "min_margin_at_s": at}
+
+
+def format_balance(rep: dict) -> str:
+    if not rep["frames"]:
+        return "balance: no frame touches the floor with the feet alone"
+    return (f"balance while only the feet touch ({rep['frames']} frames): the centre of mass is outside the feet's "
+            f"support for {rep['outside_s']:.2f} s; smallest margin {rep['min_margin'] * 100:+.1f} cm "
+            f"(at {rep['min_margin_at_s']:.2f} s; < 0: outside)")
+
+
 def self_penetration(model: mujoco.MjModel, qpos: np.ndarray) -> tuple[float, int, str]:
     """Deepest robot-robot contact penetration [m] (>= 0) over the frames, its frame and geom pair."""
     d = mujoco.MjData(model)
