@@ -7,7 +7,7 @@ Prints frames, duration, root height at start and end, the lowest body point ove
 before and after the height correction, the final foot clearance, the joint-limit clipping count,
 with ``--height body`` how far the arms moved to keep the hands out of the floor,
 what holds the corrected reference up (frames touching the floor with nothing, or the hands alone)
-and how far inside the feet's support its centre of mass stays while only the feet touch.
+and how long its centre of mass is outside the feet's support while only the feet touch.
 """
 
 from __future__ import annotations

@@ -211,8 +211,8 @@ def clearance_summary(model: mujoco.MjModel, qpos: np.ndarray, foot_geoms) -> di
     geoms = list(robot_collision_geoms(model))
     feet = [geoms.index(g) for g in foot_geoms]
     lowest = clear.min(axis=1)
-    return {"lowest": lowest, "lowest_body": clear[:, ~hand_geoms(model, geoms)].min(axis=1), "min": float(lowest.min()), "argmin": int(lowest.argmin()),
-            "final_foot": float(clear[-1, feet].min())}
+    return {"lowest": lowest, "lowest_body": clear[:, ~hand_geoms(model, geoms)].min(axis=1),
+            "min": float(lowest.min()), "argmin": int(lowest.argmin()), "final_foot": float(clear[-1, feet].min())}
 
 
 # ---------------------------------------------------------------- reading and writing

@@ -113,7 +113,7 @@ def feet_balance(motion: Motion, model: mujoco.MjModel, touch: float = 0.02) -> 
 
     Per such frame: the margin [m] of the centre of mass's floor projection inside the convex hull
     of the touching foot geoms (capsule ends; > 0 inside). A small margin where the hands leave the
-    floor means the rise needs momentum: a robot that lags the reference tips over its heels.
+    floor means the rise needs momentum: a robot that lags the reference tips over the edge of its feet.
     Returns the frame count, the seconds with the centre of mass outside the support, the smallest
     margin and its time [s] (None without such frames).
     """

@@ -1,7 +1,7 @@
 """Kinematic re-targeting fixes for a clip retargeted to another G1 model: hands put back on the floor.
 
 A BONES-SEED clip retargeted to the G1 by a kinematic retargeter can push a hand through the floor
-of this model (the authors' clip: the right hand 0.17 m deep for ~2 s while it pushes the body up).
+of this model (the authors' clip: the right hand up to 0.176 m deep, 288 frames = 2.4 s, before the rise).
 A whole-body height correction that removes that penetration lifts everything else off the floor
 and leaves the reference standing on one hand. :func:`lift_hands` instead bends the arm: per frame
 and side, the arm joints (shoulder pitch, roll, yaw, elbow) take the smallest change (damped least
@@ -55,8 +55,9 @@ def lift_hands(model: mujoco.MjModel, qpos: np.ndarray, joints=ARM_JOINTS, tol: 
                ) -> tuple[np.ndarray, dict]:
     """Every frame of (T, nq) ``qpos`` with its hands out of the floor by their arm ``joints``.
 
-    A hand less than ``tol`` [m] below the floor counts as on it. Returns (qpos, info): info per side has the lifted frame count, the deepest hand point before
-    [m] (<= 0 where it went through), what is left after (>= 0) and the largest change per joint [rad].
+    A hand less than ``tol`` [m] below the floor counts as on it. Returns (qpos, info): info per side
+    has the lifted frame count, the deepest hand point before [m] (<= 0 where it went through), what
+    is left after (>= 0) and the largest change per joint [rad].
     """
     from standup.sim.scene import RobotIndex
     idx = RobotIndex.from_model(model)
