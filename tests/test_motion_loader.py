@@ -394,7 +394,7 @@ def test_hull_margin_of_a_square():
 def test_feet_balance_default_motion_vs_the_authors_clip(model, real_body):
     """The default motion keeps its centre of mass over the feet once it stands on them (outside
     for at most a few frames at lift-off); the authors' clip leaves the hand with the centre of mass
-    behind the heels and steps while rising (policies/README.md)."""
+    outside the feet's support and steps while rising (policies/README.md)."""
     from standup.motion.checks import feet_balance
 
     default = feet_balance(load_motion("default", model), model)
