@@ -6,7 +6,7 @@ defaults:
   - _self_
 
 motion: default          # "default", a shipped motion name, or a path to a BONES-SEED .csv / .npz
-                         # env.motion_height=body|lift|constant|none changes a .csv motion's height correction
+                         # env.motion_height=body|balanced|lift|constant|none changes a .csv motion's height correction
 device: auto             # auto | cpu | cuda | cuda:N
 seed: 1
 logger: tensorboard      # tensorboard | wandb (offline works: WANDB_MODE=offline) | jsonl

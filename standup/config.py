@@ -37,7 +37,7 @@ class PhaseGateCfg:
 @dataclass
 class EnvCfg:
     motion: str = "default"  # "default", a shipped motion name, or a path to a BONES-SEED .csv / .npz
-    motion_height: str = "ground"  # height correction of a .csv motion: ground | body | lift | constant | none
+    motion_height: str = "ground"  # a .csv motion's height correction: ground|body|balanced|lift|constant|none
     floor: FloorCfg = field(default_factory=FloorCfg)
     sim: SimCfg = field(default_factory=SimCfg)
     action_scale: float = 0.25  # q_cmd = q_ref + s_a a

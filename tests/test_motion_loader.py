@@ -402,3 +402,90 @@ def test_feet_balance_default_motion_vs_the_authors_clip(model, real_body):
     clip = feet_balance(real_body[0], model)
     assert clip["frames"] > 300 and clip["outside_s"] > 0.3 and clip["min_margin"] < -0.03
     assert 4.7 < clip["min_margin_at_s"] < 5.8
+
+
+# ---------------------------------------------------------------- centre of mass over both feet (height="balanced")
+
+
+def squat_frames(model, n: int = 61, aside: float = 0.08, shifted=slice(25, 36)):
+    """``n`` frames of the stand keyframe lowered 12 cm into a squat (legs by IK, feet flat where
+    they stood), the root of frames ``shifted`` moved ``aside`` [m] along -y, out over the right
+    foot's edge (legs again by IK)."""
+    from standup.motion.keyposes import Ctx, foot_poses, leg_ik
+
+    ctx = Ctx.make(model, 0.0)
+    stand = ctx.key("stand")
+    feet = foot_poses(ctx, stand)
+    squat = stand.copy()
+    squat[2] -= 0.12
+    squat = leg_ik(ctx, squat, feet)
+    back = squat.copy()
+    back[1] -= aside
+    back = leg_ik(ctx, back, feet)
+    q = np.tile(squat, (n, 1))
+    q[shifted] = back
+    return q, feet
+
+
+def test_balance_com_moves_the_root_over_both_feet(model):
+    from standup.motion.checks import feet_support
+    from standup.motion.keyposes import Ctx, foot_poses
+    from standup.motion.retarget import balance_com
+
+    q, feet = squat_frames(model)
+    before = feet_support(model, q)
+    assert before["feet_only"].all() and before["foot_down"].all()
+    assert np.all(before["margin"][25:36] < 0) and np.all(before["margin"][:25] > 0.02)  # the test's premise
+    fps, blend_s = 120.0, 0.05
+    out, info = balance_com(model, q, fps, margin=0.02, blend_s=blend_s)
+    after = feet_support(model, out)
+    assert after["margin"].min() >= 0.02 - 1e-3 and info["min_margin_after"] == pytest.approx(after["margin"].min())
+    assert info["min_margin_before"] == pytest.approx(before["margin"].min()) and info["rounds"] >= 1
+    ctx = Ctx.make(model, 0.0)
+    assert max(np.abs(foot_poses(ctx, o)[s][0] - feet[s][0]).max() for o in out for s in feet) < 1e-3
+    reach = int(2 * blend_s * fps) + 1  # dilation + Hann half-widths: frames farther away stay exactly
+    assert np.array_equal(out[:25 - reach], q[:25 - reach]) and np.array_equal(out[36 + reach:], q[36 + reach:])
+    assert np.array_equal(out[:, 2:7], q[:, 2:7])  # height and orientation of the root kept
+    assert info["max_shift"] > 0.03 and info["frames_shifted"] <= 11 + 2 * reach
+
+
+def test_balance_com_leaves_a_balanced_motion_alone(model):
+    from standup.motion.retarget import balance_com, format_balance_fix
+
+    q, _ = squat_frames(model, n=5, aside=0.0)
+    out, info = balance_com(model, q, 120.0)
+    assert np.array_equal(out, q) and info["rounds"] == 0 and info["frames_shifted"] == 0
+    assert "shifted in 0 frames" in format_balance_fix(info)
+    lying = np.tile(RobotIndex.from_model(model).fallen_qpos, (3, 1))
+    out, info = balance_com(model, lying, 120.0)
+    assert np.array_equal(out, lying) and info["min_margin_before"] is None
+    assert "no frame touches the floor with both feet alone" in format_balance_fix(info)
+
+
+@needs_real
+def test_real_clip_balanced_keeps_the_centre_of_mass_over_both_feet(real_body, model, tmp_path):
+    """height="balanced": the clip's rise leaves the hand with the centre of mass 1.5 cm outside both
+    feet; the root shift puts it 2 cm inside without moving the feet, lifting anything off the floor
+    or speeding the joints up; the one-foot step while standing (5.44-5.72 s) is left as it is."""
+    from standup.motion.checks import feet_balance, feet_support, floor_support
+
+    body = real_body[0]
+    res = subprocess.run([sys.executable, str(ROOT / "tools" / "convert_motion.py"), str(REAL),
+                          str(tmp_path / "balanced.npz"), "--height", "balanced"], capture_output=True, text=True,
+                         timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert "height=balanced" in res.stdout and "centre of mass over both feet: root shifted" in res.stdout
+    motion = Motion.load(tmp_path / "balanced.npz")
+    sup = feet_support(model, motion.qpos)
+    both = sup["feet_only"] & sup["foot_down"].all(axis=1)
+    body_sup = feet_support(model, body.qpos)
+    assert np.nanmin(body_sup["margin"][both]) < -0.01 and sup["margin"][both].min() > 0.02 - 1e-3
+    assert floor_support(motion, model)["hands_only_frames"] == 0 and floor_clearance(model, motion.qpos).min() > -1e-4
+    moved = np.flatnonzero(np.abs(motion.qpos - body.qpos).max(axis=1) > 0)
+    assert 4.3 < moved[0] / motion.fps and moved[-1] / motion.fps < 5.6  # only around the rise
+    assert np.abs(motion.root_pos[:, :2] - body.root_pos[:, :2]).max() < 0.06
+    assert np.abs(motion.joint_vel).max() < 1.1 * np.abs(body.joint_vel).max()
+    rest = feet_balance(motion, model)  # what is left outside: the step on one foot
+    single = sup["feet_only"] & ~sup["foot_down"].all(axis=1)
+    assert rest["outside_s"] == pytest.approx((sup["margin"][single] < 0).sum() / motion.fps)
+    assert 5.4 < rest["min_margin_at_s"] < 5.8

@@ -1,11 +1,12 @@
 #!/usr/bin/env python
 """Convert a BONES-SEED G1 CSV into the project's motion .npz (preconditioned, with velocities).
 
-    python tools/convert_motion.py in.csv out.npz [--fps 120] [--height ground|body|lift|constant|none]
+    python tools/convert_motion.py in.csv out.npz [--fps 120] [--height ground|body|balanced|lift|constant|none]
 
 Prints frames, duration, root height at start and end, the lowest body point over the motion
 before and after the height correction, the final foot clearance, the joint-limit clipping count,
-with ``--height body`` how far the arms moved to keep the hands out of the floor,
+with ``--height body`` how far the arms moved to keep the hands out of the floor (``balanced``:
+also how far the root moved to put the centre of mass over both feet),
 what holds the corrected reference up (frames touching the floor with nothing, or the hands alone)
 and how long its centre of mass is outside the feet's support while only the feet touch.
 """
@@ -21,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from standup.motion import MotionFormatError, read_bones_csv  # noqa: E402
 from standup.motion.bones import HEIGHT_MODES, default_model  # noqa: E402
 from standup.motion.checks import feet_balance, floor_support, format_balance, format_support  # noqa: E402
-from standup.motion.retarget import format_lift  # noqa: E402
+from standup.motion.retarget import format_balance_fix, format_lift  # noqa: E402
 
 HANDS_ONLY_HINT_S = 0.25  # [s] a longer hands-only stretch prints a hint to use --height body
 
@@ -59,6 +60,8 @@ def main(argv=None) -> int:
     print(summary(info))
     if info["hands"] is not None:
         print(format_lift(info["hands"]))
+    if info["balance"] is not None:
+        print(format_balance_fix(info["balance"]))
     support = floor_support(motion, model)
     print(format_support(support))
     if support["longest_hands_only_s"] > HANDS_ONLY_HINT_S and args.height != "body":

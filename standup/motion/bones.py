@@ -10,7 +10,8 @@ order, joint-limit check (clip within ``limit_margin_deg``, error beyond), first
 the model's ``fallen`` keyframe (position and a world-frame rotation offset), then a per-frame
 height correction computed by forward kinematics of the collision geoms (see
 :func:`height_offsets`); with ``height="body"`` the hands are then lifted out of the floor by their
-arms (:func:`standup.motion.retarget.lift_hands`).
+arms (:func:`standup.motion.retarget.lift_hands`), with ``height="balanced"`` also the centre of mass
+moved over both feet (:func:`standup.motion.retarget.balance_com`).
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import numpy as np
 from standup.motion.kinematics import (euler_xyz_to_quat, floor_clearance, hand_geoms, quat_conj, quat_mul,
                                        quat_to_euler_xyz, quat_to_mat, robot_collision_geoms)
 from standup.motion.motion import MIN_FRAMES, Motion, MotionFormatError
-from standup.motion.retarget import lift_hands
+from standup.motion.retarget import balance_com, lift_hands
 
 FPS = 120.0
 ROOT_POS_SCALE = 0.01  # file units (cm) -> m
@@ -35,7 +36,7 @@ FRAME_COL = "Frame"
 TIME_COLS = ("Time", "time", "timestamp")
 ROOT_POS_COLS = ("root_translateX", "root_translateY", "root_translateZ")
 ROOT_ROT_COLS = ("root_rotateX", "root_rotateY", "root_rotateZ")
-HEIGHT_MODES = ("ground", "body", "lift", "constant", "none")
+HEIGHT_MODES = ("ground", "body", "balanced", "lift", "constant", "none")
 MAX_START_CLEARANCE = 0.01  # [m] frame-0 clearance that "ground" keeps (so frame 0 stays on the keyframe)
 
 
@@ -188,12 +189,15 @@ def height_offsets(lowest: np.ndarray, mode: str = "ground") -> np.ndarray:
     ``body``: ``ground`` on the body without the hands: a hand that a retargeter pushed through the
         floor does not lift the whole body (which would leave it standing on that hand);
         :func:`read_bones_csv` then lifts such a hand onto the floor by its arm.
+    ``balanced``: ``body``, then where both feet alone touch the floor the root is shifted
+        horizontally (legs by IK onto the clip's foot poses) until the centre of mass is 2 cm
+        inside their support (:func:`standup.motion.retarget.balance_com`).
     ``lift``: dz = max(0, -lowest): raise only the frames that penetrate, by just enough.
     ``constant``: one offset, max(0, -min lowest), for the whole clip.
     ``none``: no correction (for inspection).
     """
     lowest = np.asarray(lowest, dtype=np.float64)
-    if mode in ("ground", "body"):
+    if mode in ("ground", "body", "balanced"):
         return float(np.clip(lowest[0], 0.0, MAX_START_CLEARANCE)) - lowest
     if mode == "lift":
         return np.maximum(0.0, -lowest)
@@ -242,11 +246,13 @@ def read_bones_csv(path: str | Path, model: mujoco.MjModel | None = None, fps: f
         pos, quat = align_to_keyframe(pos, quat, idx.fallen_qpos)
     qpos = np.concatenate([pos, quat, joints], axis=1)
     before = clearance_summary(model, qpos, idx.foot_geoms)
-    dz = height_offsets(before["lowest_body" if height == "body" else "lowest"], height)
+    dz = height_offsets(before["lowest_body" if height in ("body", "balanced") else "lowest"], height)
     qpos[:, 2] += dz
-    hands = None
-    if height == "body":
+    hands = balance = None
+    if height in ("body", "balanced"):
         qpos, hands = lift_hands(model, qpos)
+    if height == "balanced":
+        qpos, balance = balance_com(model, qpos, rate)
     after = clearance_summary(model, qpos, idx.foot_geoms)
     info = {
         "file": str(path), "frames": len(qpos), "fps": rate, "duration": (len(qpos) - 1) / rate,
@@ -256,6 +262,7 @@ def read_bones_csv(path: str | Path, model: mujoco.MjModel | None = None, fps: f
         "dz_min": float(dz.min()), "dz_max": float(dz.max()), "dz_first": float(dz[0]), "dz_last": float(dz[-1]),
         "min_clearance_after": after["min"], "final_foot_clearance_after": after["final_foot"],
         "root_z_first": float(qpos[0, 2]), "root_z_last": float(qpos[-1, 2]), "hands": hands,
+        "balance": balance,
     }
     source = (f"{path.name} (BONES-SEED csv; aligned to 'fallen'; height={height}: "
               f"dz {dz.min():+.3f}..{dz.max():+.3f} m, lowest point {before['min']:+.3f} -> {after['min']:+.3f} m)")

@@ -103,42 +103,62 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
 def hull_margin(hull: np.ndarray, point: np.ndarray) -> float:
     """Distance [m] from ``point`` to the edges of a convex CCW polygon: > 0 inside, < 0 outside
     (outside: minus the distance to the farthest-violated edge line)."""
+    return hull_margin_normal(hull, point)[0]
+
+
+def hull_margin_normal(hull: np.ndarray, point: np.ndarray) -> tuple[float, np.ndarray]:
+    """:func:`hull_margin` and the inward unit normal (2,) of the edge that sets it: moving ``point``
+    by d along it raises the margin by d, until another edge becomes the nearest."""
     edges = np.roll(hull, -1, axis=0) - hull
     normal = np.stack([-edges[:, 1], edges[:, 0]], axis=1) / np.linalg.norm(edges, axis=1, keepdims=True)
-    return float(((point - hull) * normal).sum(axis=1).min())
+    dist = ((point - hull) * normal).sum(axis=1)
+    k = int(np.argmin(dist))
+    return float(dist[k]), normal[k]
 
 
-def feet_balance(motion: Motion, model: mujoco.MjModel, touch: float = 0.02) -> dict:
-    """Static balance of the reference while only the feet touch the floor (hands and body off it).
-
-    Per such frame: the margin [m] of the centre of mass's floor projection inside the convex hull
-    of the touching foot geoms (capsule ends; > 0 inside). A small margin where the hands leave the
-    floor means the rise needs momentum: a robot that lags the reference tips over the edge of its feet.
-    Returns the frame count, the seconds with the centre of mass outside the support, the smallest
-    margin and its time [s] (None without such frames).
-    """
+def feet_support(model: mujoco.MjModel, qpos: np.ndarray, touch: float = 0.02) -> dict:
+    """Per frame of (T, nq) ``qpos``: whether only the feet touch the floor (a collision geom within
+    ``touch`` [m]), which foot bodies touch, and for feet-only frames the margin [m] of the centre of
+    mass's floor projection inside the convex hull of the touching foot geoms (capsule ends; > 0
+    inside, NaN elsewhere) with the inward normal (T, 2) of the edge that sets it."""
     from standup.sim.scene import RobotIndex
     idx = RobotIndex.from_model(model)
     geoms = robot_collision_geoms(model)
-    near = floor_clearance(model, motion.qpos, geoms) < touch
+    qpos = np.atleast_2d(qpos)
+    near = floor_clearance(model, qpos, geoms) < touch
     feet = np.isin(geoms, idx.foot_geoms)
     feet_only = near[:, feet].any(axis=1) & ~near[:, ~feet].any(axis=1)
+    foot_down = np.stack([(near & (model.geom_bodyid[geoms] == b)).any(axis=1) for b in idx.foot_bodies], axis=1)
+    margin, normal = np.full(len(qpos), np.nan), np.zeros((len(qpos), 2))
     d = mujoco.MjData(model)
-    worst, at, outside = None, None, 0
     for i in np.flatnonzero(feet_only):
-        d.qpos[:] = motion.qpos[i]
+        d.qpos[:] = qpos[i]
         mujoco.mj_kinematics(model, d)
         mujoco.mj_comPos(model, d)
         pts = []
         for g in geoms[feet & near[i]]:
             half = d.geom_xmat[g].reshape(3, 3)[:2, 2] * model.geom_size[g][1]
             pts += [d.geom_xpos[g][:2] + half, d.geom_xpos[g][:2] - half]
-        margin = hull_margin(convex_hull(np.array(pts)), d.subtree_com[1][:2])
-        outside += margin < 0
-        if worst is None or margin < worst:
-            worst, at = margin, i / motion.fps
-    return {"frames": int(feet_only.sum()), "outside_s": outside / motion.fps, "min_margin": worst,
-            "min_margin_at_s": at}
+        margin[i], normal[i] = hull_margin_normal(convex_hull(np.array(pts)), d.subtree_com[1][:2])
+    return {"feet_only": feet_only, "foot_down": foot_down, "margin": margin, "normal": normal}
+
+
+def feet_balance(motion: Motion, model: mujoco.MjModel, touch: float = 0.02) -> dict:
+    """Static balance of the reference while only the feet touch the floor (hands and body off it).
+
+    Per such frame: the margin [m] of the centre of mass's floor projection inside the convex hull
+    of the touching foot geoms (:func:`feet_support`). A small margin where the hands leave the
+    floor means the rise needs momentum: a robot that lags the reference tips over the edge of its feet.
+    Returns the frame count, the seconds with the centre of mass outside the support, the smallest
+    margin and its time [s] (None without such frames).
+    """
+    sup = feet_support(model, motion.qpos, touch)
+    margin = sup["margin"][sup["feet_only"]]
+    if not len(margin):
+        return {"frames": 0, "outside_s": 0.0, "min_margin": None, "min_margin_at_s": None}
+    worst = int(np.nanargmin(sup["margin"]))
+    return {"frames": len(margin), "outside_s": float((margin < 0).sum() / motion.fps),
+            "min_margin": float(sup["margin"][worst]), "min_margin_at_s": worst / motion.fps}
 
 
 def format_balance(rep: dict) -> str:

@@ -1,4 +1,5 @@
-"""Kinematic re-targeting fixes for a clip retargeted to another G1 model: hands put back on the floor.
+"""Kinematic re-targeting fixes for a clip retargeted to another G1 model: hands put back on the floor,
+the centre of mass moved over the feet.
 
 A BONES-SEED clip retargeted to the G1 by a kinematic retargeter can push a hand through the floor
 of this model (the authors' clip: the right hand up to 0.176 m deep, 288 frames = 2.4 s, before the rise).
@@ -7,7 +8,12 @@ and leaves the reference standing on one hand. :func:`lift_hands` instead bends 
 and side, the arm joints (shoulder pitch, roll, yaw, elbow) take the smallest change (damped least
 squares from the clip's own angles, within the joint limits) that raises the hand's lowest point to
 the floor. Frames where the hand is above the floor are left untouched, so the fix is continuous:
-it starts and ends where the clip's own hand meets the floor. Units: [m], [rad].
+it starts and ends where the clip's own hand meets the floor.
+
+A human rise uses momentum that a robot lagging its reference does not have. Where both feet alone
+touch the floor, :func:`balance_com` shifts the root horizontally, legs solved by IK onto the clip's
+own foot poses, until the centre of mass is ``margin`` inside the feet's support; the shift is a
+smooth bump (dilated, then Hann-filtered over ``blend_s``), so it fades in and out. Units: [m], [rad], [s].
 """
 
 from __future__ import annotations
@@ -15,6 +21,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from standup.motion.checks import feet_support
+from standup.motion.keyposes import LEGS, Ctx, foot_poses, leg_ik
 from standup.motion.kinematics import geom_lowest_z, hand_geoms, robot_collision_geoms
 
 ARM_JOINTS = ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow")  # moved to lift a hand
@@ -87,6 +95,15 @@ def lift_hands(model: mujoco.MjModel, qpos: np.ndarray, joints=ARM_JOINTS, tol: 
     return out, info
 
 
+def format_balance_fix(info: dict) -> str:
+    if info["min_margin_before"] is None:
+        return "centre of mass over both feet: no frame touches the floor with both feet alone"
+    return (f"centre of mass over both feet: root shifted in {info['frames_shifted']} frames by up to "
+            f"{info['max_shift'] * 100:.1f} cm ({info['rounds']} rounds), smallest margin on both feet "
+            f"{info['min_margin_before'] * 100:+.1f} -> {info['min_margin_after'] * 100:+.1f} cm, "
+            f"feet moved by the leg IK up to {info['foot_error'] * 1000:.1f} mm")
+
+
 def format_lift(info: dict) -> str:
     parts = []
     for side, s in info.items():
@@ -98,3 +115,62 @@ def format_lift(info: dict) -> str:
         parts.append(f"{side} hand below the floor in {s['frames']} frames (deepest {s['deepest_before']:+.3f} m), "
                      f"lifted by the arm (largest change [deg]: {moved}), {s['left_after'] * 1000:.1f} mm left")
     return "hands: " + "; ".join(parts)
+
+
+def _bump(need: np.ndarray, half: int) -> np.ndarray:
+    """(T, 2) smooth curve >= ``need`` where need has one sign per component: per component the
+    largest-magnitude value within +-``half`` frames, then a Hann filter of the same half-width."""
+    if half < 1:
+        return need.copy()
+    win = np.hanning(2 * half + 3)[1:-1]
+    win /= win.sum()
+    out = np.zeros_like(need)
+    pad = np.pad(need, ((half, half), (0, 0)))
+    for c in range(need.shape[1]):
+        stack = np.lib.stride_tricks.sliding_window_view(pad[:, c], 2 * half + 1)
+        wide = stack[np.arange(len(stack)), np.abs(stack).argmax(axis=1)]
+        out[:, c] = np.convolve(np.pad(wide, half), win, mode="valid")
+    return out
+
+
+def _both_feet_margin(sup: dict) -> np.ndarray:
+    """(T,) margin [m] of the frames where both feet alone touch the floor, NaN elsewhere."""
+    return np.where(sup["feet_only"] & sup["foot_down"].all(axis=1), sup["margin"], np.nan)
+
+
+def balance_com(model: mujoco.MjModel, qpos: np.ndarray, fps: float, margin: float = 0.02, blend_s: float = 0.15,
+                touch: float = 0.02, rounds: int = 8, gain: float = 1.25) -> tuple[np.ndarray, dict]:
+    """Shift the root horizontally where both feet alone touch the floor until the centre of mass is
+    ``margin`` [m] inside their support; every shifted frame's legs by IK onto its own foot poses.
+    Rounds of: the shortfall along the nearest edge's normal, times ``gain`` (a root shift moves the
+    centre of mass less, the legs stay), as a smooth bump of half-width ``blend_s`` [s] added to the
+    shift. Single-foot frames (a step) are left as they are: their balance is dynamic.
+    Returns (qpos, info: the rounds, shifted frames, the largest shift [m], the smallest both-feet
+    margin before and after [m] (None without such frames), the largest foot error after IK [m])."""
+    ctx = Ctx.make(model, 0.0)
+    base = np.array(qpos, dtype=np.float64, copy=True)
+    feet = [foot_poses(ctx, q) for q in base]
+    shift, out = np.zeros((len(base), 2)), base.copy()
+    half = round(blend_s * fps)
+    sup = feet_support(model, out, touch)
+    m = _both_feet_margin(sup)
+    before = None if np.isnan(m).all() else float(np.nanmin(m))
+    r = 0
+    while r < rounds:
+        short = np.nan_to_num(margin - m, nan=0.0)
+        if (short < 1e-4).all():
+            break
+        shift += _bump(np.where(short[:, None] > 0, gain * short[:, None] * sup["normal"], 0.0), half)
+        for i in np.flatnonzero(np.abs(shift).max(axis=1) > 0):
+            q = base[i].copy()
+            q[:2] += shift[i]
+            out[i] = leg_ik(ctx, q, feet[i])
+        sup = feet_support(model, out, touch)
+        m = _both_feet_margin(sup)
+        r += 1
+    moved = np.flatnonzero(np.abs(shift).max(axis=1) > 0)
+    foot_err = max((float(np.abs(foot_poses(ctx, out[i])[s][0] - feet[i][s][0]).max()) for i in moved for s in LEGS),
+                   default=0.0)
+    return out, {"rounds": r, "frames_shifted": len(moved), "max_shift": float(np.linalg.norm(shift, axis=1).max()),
+                 "min_margin_before": before, "min_margin_after": None if np.isnan(m).all() else float(np.nanmin(m)),
+                 "foot_error": foot_err}
