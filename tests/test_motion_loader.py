@@ -489,3 +489,45 @@ def test_real_clip_balanced_keeps_the_centre_of_mass_over_both_feet(real_body, m
     single = sup["feet_only"] & ~sup["foot_down"].all(axis=1)
     assert rest["outside_s"] == pytest.approx((sup["margin"][single] < 0).sum() / motion.fps)
     assert 5.4 < rest["min_margin_at_s"] < 5.8
+
+
+# ---------------------------------------------------------------- a segment played slower
+
+
+def test_slow_segment_stretches_only_the_segment(model):
+    """A constant-speed ramp of every joint: inside the segment (beyond the ramps) the speed is
+    1/factor, outside it is unchanged, the duration grows by (factor - 1) * (length - ramp), the
+    frames before the segment and the last frame are the source's."""
+    from standup.motion.timing import slow_segment
+
+    fps, n = 100.0, 301  # 3 s
+    idx = RobotIndex.from_model(model)
+    q = np.tile(idx.fallen_qpos, (n, 1))
+    q[:, 7:] += 0.1 * (np.arange(n) / fps)[:, None]  # 0.1 rad/s
+    src = Motion.from_qpos(model, q, fps, "ramp", idx.joint_names)
+    out = slow_segment(src, model, 1.0, 2.0, 3.0, ramp=0.2)
+    assert out.duration == pytest.approx(3.0 + 2.0 * (1.0 - 0.2), abs=1.5 / fps)
+    assert np.allclose(out.qpos[:101], q[:101], atol=1e-9)  # up to the segment's start
+    assert np.allclose(out.qpos[-1], q[-1], atol=2e-3 * 0.1)  # the end pose (last frame within a frame)
+    mid = out.frame_index(1.0 + 0.2 + 0.5)  # output time well inside the slowed part
+    assert out.joint_vel[mid] == pytest.approx(np.full(29, 0.1 / 3.0), rel=1e-3)
+    assert out.joint_vel[5] == pytest.approx(np.full(29, 0.1), rel=1e-6)
+    assert out.joint_vel[-5] == pytest.approx(np.full(29, 0.1), rel=1e-3)
+    assert np.abs(np.diff(out.joint_vel[:, 0])).max() < 0.01  # no velocity jump at the ramps
+    with pytest.raises(ValueError, match="factor must be >= 1"):
+        slow_segment(src, model, 1.0, 2.0, 0.5)
+    with pytest.raises(ValueError, match="need 0 <= start < end"):
+        slow_segment(src, model, 2.0, 3.5, 2.0)
+
+
+@needs_real
+def test_convert_tool_slows_a_segment(tmp_path):
+    out = tmp_path / "slow.npz"
+    tool = [sys.executable, str(ROOT / "tools" / "convert_motion.py"), str(REAL), str(out)]
+    res = subprocess.run([*tool, "--slow", "4.3", "5.6", "2"], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    slowed = Motion.load(out)
+    assert "slowed x2 over 4.3-5.6 s: duration 8.717 -> " in res.stdout and "warning" in res.stdout
+    assert slowed.duration == pytest.approx(8.717 + 1.1, abs=0.02) and "slowed x2" in slowed.source
+    bad = subprocess.run([*tool, "--slow", "4.3", "9.6", "2"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "need 0 <= start < end <= 8.717 s" in bad.stderr

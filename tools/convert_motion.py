@@ -2,6 +2,7 @@
 """Convert a BONES-SEED G1 CSV into the project's motion .npz (preconditioned, with velocities).
 
     python tools/convert_motion.py in.csv out.npz [--fps 120] [--height ground|body|balanced|lift|constant|none]
+                                                  [--slow START END FACTOR]
 
 Prints frames, duration, root height at start and end, the lowest body point over the motion
 before and after the height correction, the final foot clearance, the joint-limit clipping count,
@@ -9,6 +10,8 @@ with ``--height body`` how far the arms moved to keep the hands out of the floor
 also how far the root moved to put the centre of mass over both feet),
 what holds the corrected reference up (frames touching the floor with nothing, or the hands alone)
 and how long its centre of mass is outside the feet's support while only the feet touch.
+``--slow`` plays [START, END] [s] of the corrected clip FACTOR times slower
+(:func:`standup.motion.timing.slow_segment`), for example a fast rise.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from standup.motion import MotionFormatError, read_bones_csv  # noqa: E402
 from standup.motion.bones import HEIGHT_MODES, default_model  # noqa: E402
 from standup.motion.checks import feet_balance, floor_support, format_balance, format_support  # noqa: E402
 from standup.motion.retarget import format_balance_fix, format_lift  # noqa: E402
+from standup.motion.timing import slow_segment  # noqa: E402
 
 HANDS_ONLY_HINT_S = 0.25  # [s] a longer hands-only stretch prints a hint to use --height body
 
@@ -47,12 +51,17 @@ def main(argv=None) -> int:
     ap.add_argument("--fps", type=float, default=None, help="frame rate [Hz] (default: the time column, else 120)")
     ap.add_argument("--height", choices=HEIGHT_MODES, default="ground")
     ap.add_argument("--root-pos-scale", type=float, default=0.01, help="file units -> m (default 0.01: cm)")
+    ap.add_argument("--slow", type=float, nargs=3, metavar=("START", "END", "FACTOR"), default=None,
+                    help="play [START, END] s FACTOR times slower (after the height correction)")
     args = ap.parse_args(argv)
     model = default_model()
     try:
         motion, info = read_bones_csv(args.csv, model, fps=args.fps, height=args.height,
                                       root_pos_scale=args.root_pos_scale)
-    except (MotionFormatError, FileNotFoundError) as e:
+        if args.slow is not None:
+            before = motion.duration
+            motion = slow_segment(motion, model, *args.slow)
+    except (MotionFormatError, FileNotFoundError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     motion.save(args.out)
@@ -62,9 +71,12 @@ def main(argv=None) -> int:
         print(format_lift(info["hands"]))
     if info["balance"] is not None:
         print(format_balance_fix(info["balance"]))
+    if args.slow is not None:
+        print(f"slowed x{args.slow[2]:g} over {args.slow[0]:g}-{args.slow[1]:g} s: duration {before:.3f} -> "
+              f"{motion.duration:.3f} s")
     support = floor_support(motion, model)
     print(format_support(support))
-    if support["longest_hands_only_s"] > HANDS_ONLY_HINT_S and args.height != "body":
+    if support["longest_hands_only_s"] > HANDS_ONLY_HINT_S and args.height not in ("body", "balanced"):
         print(f"warning: the reference rests on the hands alone for {support['longest_hands_only_s']:.2f} s: a hand "
               "below the floor set the height; --height body grounds the body and bends that arm onto the floor")
     print(format_balance(feet_balance(motion, model)))
