@@ -419,11 +419,11 @@ def squat_frames(model, n: int = 61, aside: float = 0.08, shifted=slice(25, 36))
     squat = stand.copy()
     squat[2] -= 0.12
     squat = leg_ik(ctx, squat, feet)
-    back = squat.copy()
-    back[1] -= aside
-    back = leg_ik(ctx, back, feet)
+    off = squat.copy()
+    off[1] -= aside
+    off = leg_ik(ctx, off, feet)
     q = np.tile(squat, (n, 1))
-    q[shifted] = back
+    q[shifted] = off
     return q, feet
 
 
