@@ -22,7 +22,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from standup.motion import MotionFormatError, read_bones_csv  # noqa: E402
+from standup.motion import read_bones_csv  # noqa: E402
 from standup.motion.bones import HEIGHT_MODES, default_model  # noqa: E402
 from standup.motion.checks import feet_balance, floor_support, format_balance, format_support  # noqa: E402
 from standup.motion.retarget import format_balance_fix, format_lift  # noqa: E402
@@ -61,7 +61,7 @@ def main(argv=None) -> int:
         if args.slow is not None:
             before = motion.duration
             motion = slow_segment(motion, model, *args.slow)
-    except (MotionFormatError, FileNotFoundError, ValueError) as e:
+    except (ValueError, FileNotFoundError) as e:  # MotionFormatError is a ValueError
         print(f"error: {e}", file=sys.stderr)
         return 2
     motion.save(args.out)
