@@ -3,32 +3,87 @@
 # ablation through the same two stages, deterministic and 1000-world noisy evaluation, Table II.
 #
 #   bash tools/reproduce.sh                       # default motion, results in logs/reproduce/default
-#   bash tools/reproduce.sh /path/to/bones.csv    # a BONES-SEED clip (e.g. the paper's)
-# Each training command resumes if re-run after an interruption (resume=<its folder>).
-# TRAIN_ARGS / PLAY_ARGS / STAT_WORLDS tune it, e.g. a CPU smoke run:
+#   bash tools/reproduce.sh /path/to/bones.csv    # a BONES-SEED clip (e.g. the paper's), or a converted .npz
+#
+# Re-running the same command continues: finished stages and evaluations are skipped, an
+# interrupted training stage resumes from its last checkpoint (resume=<its folder>).
+# Environment variables:
+#   TRAIN_ARGS / HARD_ARGS / SOFT_ARGS  extra train.py overrides for every / the hard / the soft stages
+#   PLAY_ARGS, STAT_WORLDS               extra play.py overrides; worlds of the noisy evaluation (1000)
+#   STAGES="complete ablation"           which reward(s) to train: complete (g1_*), ablation (tracking only)
+#   INIT=<checkpoint>                    start the hard stages from it (init_checkpoint=), e.g. policies/g1_hard_default.pt
+#   DEADLINE=<seconds>                   stop before this much wall-clock has passed (each command gets a timeout);
+#                                        exits 75 with what is left to do; re-run to continue (time-limited jobs)
+# A CPU smoke run:
 #   TRAIN_ARGS="device=cpu agent.num_envs=2 agent.max_iterations=1" PLAY_ARGS="device=cpu video=false" STAT_WORLDS=2 bash tools/reproduce.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
 MOTION=${1:-default}
 NAME=$( [ "$MOTION" = default ] && echo default || basename "${MOTION%.*}" )
 OUT=${OUT:-logs/reproduce/$NAME}
+STAGES=${STAGES:-complete ablation}
+T0=$SECONDS
+for s in $STAGES; do
+  case $s in complete|ablation) ;; *) echo "[reproduce] unknown stage '$s' in STAGES (known: complete, ablation)" >&2; exit 2 ;; esac
+done
 mkdir -p "$OUT"
 
-train() {  # train <dir> <args...>: start, or resume if the folder already holds checkpoints
-  local dir=$1; shift
-  if ls "$dir"/model_*.pt >/dev/null 2>&1; then python tools/train.py resume="$dir" ${TRAIN_ARGS:-}
-  else python tools/train.py checkpoint_dir="$dir" "$@" ${TRAIN_ARGS:-}; fi
+budget() {  # seconds a command may still take (DEADLINE unset: no limit)
+  if [ -z "${DEADLINE:-}" ]; then echo 0; return; fi
+  local b=$(( DEADLINE - (SECONDS - T0) ))
+  if [ $b -lt 20 ]; then
+    echo "[reproduce] DEADLINE=${DEADLINE} s reached before: $1; re-run the same command to continue" >&2; exit 75
+  fi
+  echo $b
 }
+run() {  # run <what> <command...>: within the time budget; a timeout exits 75 (resumable)
+  local what=$1; shift
+  local b; b=$(budget "$what") || exit 75
+  local rc=0
+  if [ "$b" = 0 ]; then "$@" || rc=$?; else timeout "$b" "$@" || rc=$?; fi
+  if [ $rc = 124 ]; then
+    echo "[reproduce] DEADLINE=${DEADLINE} s reached during: $what; re-run the same command to continue" >&2; exit 75
+  fi
+  return $rc
+}
+finished() {  # finished <dir>: the run's last checkpoint is its last iteration
+  local last want
+  last=$(ls "$1"/model_*.pt 2>/dev/null | sed 's/.*model_//; s/\.pt$//' | sort -n | tail -1)
+  want=$(sed -n 's/^  max_iterations: *//p' "$1/config.yaml" 2>/dev/null | head -1)
+  [ -n "$last" ] && [ -n "$want" ] && [ "$last" -ge $(( want - 1 )) ]
+}
+train() {  # train <dir> <args...>: start, resume if the folder holds checkpoints, skip if finished
+  local dir=$1; shift
+  if finished "$dir"; then echo "[reproduce] $dir: finished, skipped"; return; fi
+  if ls "$dir"/model_*.pt >/dev/null 2>&1; then run "$dir" python tools/train.py resume="$dir" ${TRAIN_ARGS:-}
+  else run "$dir" python tools/train.py checkpoint_dir="$dir" "$@" ${TRAIN_ARGS:-}; fi
+}
+play() {  # play <out> <args...>: evaluate once (skipped if its metrics.json exists)
+  local out=$1; shift
+  if [ -f "$out/metrics.json" ]; then echo "[reproduce] $out: done, skipped"; return; fi
+  run "$out" python tools/play.py out="$out" "$@" ${PLAY_ARGS:-}
+}
+pair() {  # pair <prefix> <hard task> <soft task>: the two training stages of one reward
+  train "$OUT/${1}_hard" task="$2" motion="$MOTION" ${INIT:+init_checkpoint="$INIT"} ${HARD_ARGS:-}
+  train "$OUT/${1}_soft" task="$3" motion="$MOTION" init_checkpoint="$OUT/${1}_hard" ${SOFT_ARGS:-}
+}
+for s in $STAGES; do
+  case $s in
+    complete) pair g1 g1_hard g1_soft ;;
+    ablation) pair track ablation_track_only ablation_track_only_soft ;;
+  esac
+done
 
-time train "$OUT/g1_hard" task=g1_hard motion="$MOTION"
-time train "$OUT/g1_soft" task=g1_soft motion="$MOTION" init_checkpoint="$OUT/g1_hard"
-time train "$OUT/track_hard" task=ablation_track_only motion="$MOTION"
-time train "$OUT/track_soft" task=ablation_track_only_soft motion="$MOTION" init_checkpoint="$OUT/track_hard"
-
-P=${PLAY_ARGS:-}
-python tools/play.py checkpoint="$OUT/g1_soft" floor=soft out="$OUT/play_g1_soft" label=complete_reward $P
-python tools/play.py checkpoint="$OUT/track_soft" floor=soft out="$OUT/play_track_soft" label=tracking_only $P
-python tools/play.py checkpoint="$OUT/g1_hard" floor=hard out="$OUT/play_g1_hard" label=g1_hard_on_hard $P
-python tools/play.py checkpoint="$OUT/g1_soft" floor=soft num_envs=${STAT_WORLDS:-1000} noise=train video=false snapshots=0 \
-  out="$OUT/stat_g1_soft" label=complete_reward_noisy $P
-python tools/compare.py "$OUT/play_track_soft" "$OUT/play_g1_soft" "$OUT/stat_g1_soft" --paper | tee "$OUT/table.md"
+tables=()
+if [[ " $STAGES " == *" ablation "* ]]; then
+  play "$OUT/play_track_soft" checkpoint="$OUT/track_soft" floor=soft label=tracking_only; tables+=("$OUT/play_track_soft")
+fi
+if [[ " $STAGES " == *" complete "* ]]; then
+  play "$OUT/play_g1_soft" checkpoint="$OUT/g1_soft" floor=soft label=complete_reward
+  play "$OUT/play_g1_hard" checkpoint="$OUT/g1_hard" floor=hard label=g1_hard_on_hard
+  play "$OUT/stat_g1_soft" checkpoint="$OUT/g1_soft" floor=soft num_envs="${STAT_WORLDS:-1000}" noise=train \
+    video=false snapshots=0 label=complete_reward_noisy
+  tables+=("$OUT/play_g1_soft" "$OUT/stat_g1_soft" "$OUT/play_g1_hard")
+fi
+python tools/compare.py "${tables[@]}" --paper | tee "$OUT/table.md"
+echo "[reproduce] $OUT complete in $(( SECONDS - T0 )) s"

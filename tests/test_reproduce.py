@@ -1,0 +1,62 @@
+"""tools/reproduce.sh: the end-to-end experiment script continues where it stopped (time-limited jobs).
+
+A tiny CPU run of the complete-reward stages (2 iterations of 2 worlds each, warm-started from the
+shipped hard policy), then the same command again: it must train and evaluate nothing twice. A
+DEADLINE too short for any work exits 75 (re-run to continue) and starts nothing."""
+
+import os
+import subprocess
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+TINY = {
+    "STAGES": "complete",
+    "INIT": "policies/g1_hard_default.pt",
+    "TRAIN_ARGS": "device=cpu agent.num_envs=2 agent.num_steps_per_env=4 agent.max_iterations=2",
+    "PLAY_ARGS": "device=cpu video=false snapshots=0 plots=false",
+    "STAT_WORLDS": "2",
+}
+
+
+def reproduce(out, timeout=1500, **env):
+    e = {**os.environ, "OUT": str(out), **TINY, **env}
+    p = subprocess.run(["bash", "tools/reproduce.sh"], cwd=ROOT, env=e, capture_output=True, text=True,
+                       timeout=timeout, check=False)
+    return p.returncode, p.stdout + p.stderr
+
+
+def checkpoints(out):
+    return {str(f.relative_to(out)): f.stat().st_mtime_ns for f in sorted(out.glob("*/model_*.pt"))}
+
+
+def test_runs_warm_started_then_a_second_call_skips_everything(tmp_path):
+    out = tmp_path / "rep"
+    rc, log = reproduce(out)
+    assert rc == 0, log[-4000:]
+    assert "initialised from policies/g1_hard_default.pt" in log  # INIT reached the hard stage
+    first = checkpoints(out)
+    assert {"g1_hard/model_1.pt", "g1_soft/model_1.pt"} <= set(first), first
+    assert not (out / "track_hard").exists()  # STAGES=complete: no ablation
+    for d in ("play_g1_soft", "play_g1_hard", "stat_g1_soft"):
+        assert (out / d / "metrics.json").is_file(), d
+    table = (out / "table.md").read_text()
+    assert "complete_reward" in table and "Paper" in table
+
+    rc, log = reproduce(out)
+    assert rc == 0, log[-4000:]
+    assert log.count("finished, skipped") == 2 and log.count("done, skipped") == 3, log[-3000:]
+    assert "[standup]" not in log  # train.py never started
+    assert checkpoints(out) == first  # nothing re-trained or re-written
+
+
+def test_deadline_too_short_exits_75_and_starts_nothing(tmp_path):
+    out = tmp_path / "rep"
+    rc, log = reproduce(out, timeout=120, DEADLINE="5")
+    assert rc == 75, log[-2000:]
+    assert "DEADLINE=5 s reached before" in log and "g1_hard" in log and "re-run the same command" in log
+    assert not list(out.glob("*/model_*.pt"))
+
+
+def test_unknown_stage_is_refused(tmp_path):
+    rc, log = reproduce(tmp_path / "rep", timeout=60, STAGES="complete tracking")
+    assert rc == 2 and "unknown stage 'tracking'" in log, log[-2000:]
