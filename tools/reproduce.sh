@@ -28,11 +28,11 @@ for s in $STAGES; do
 done
 mkdir -p "$OUT"
 
-budget() {  # seconds a command may still take (DEADLINE unset: no limit)
+budget() {  # seconds a command may still take (DEADLINE unset: 0 = no limit); fails when under 20 s
   if [ -z "${DEADLINE:-}" ]; then echo 0; return; fi
   local b=$(( DEADLINE - (SECONDS - T0) ))
   if [ $b -lt 20 ]; then
-    echo "[reproduce] DEADLINE=${DEADLINE} s reached before: $1; re-run the same command to continue" >&2; exit 75
+    echo "[reproduce] DEADLINE=${DEADLINE} s reached before: $1; re-run the same command to continue" >&2; return 1
   fi
   echo $b
 }
@@ -46,16 +46,17 @@ run() {  # run <what> <command...>: within the time budget; a timeout exits 75 (
   fi
   return $rc
 }
-finished() {  # finished <dir>: the run's last checkpoint is its last iteration
-  local last want
-  last=$(ls "$1"/model_*.pt 2>/dev/null | sed 's/.*model_//; s/\.pt$//' | sort -n | tail -1)
-  want=$(sed -n 's/^  max_iterations: *//p' "$1/config.yaml" 2>/dev/null | head -1)
-  [ -n "$last" ] && [ -n "$want" ] && [ "$last" -ge $(( want - 1 )) ]
+last_iteration() {  # last_iteration <dir>: iteration of its newest model_<iter>.pt (empty if none)
+  { ls "$1"/model_*.pt 2>/dev/null || true; } | sed 's/.*model_//; s/\.pt$//' | sort -n | tail -1
 }
 train() {  # train <dir> <args...>: start, resume if the folder holds checkpoints, skip if finished
   local dir=$1; shift
-  if finished "$dir"; then echo "[reproduce] $dir: finished, skipped"; return; fi
-  if ls "$dir"/model_*.pt >/dev/null 2>&1; then run "$dir" python tools/train.py resume="$dir" ${TRAIN_ARGS:-}
+  local last want; last=$(last_iteration "$dir")
+  want=$(sed -n 's/^  max_iterations: *//p' "$dir/config.yaml" 2>/dev/null | head -1) || true  # no config.yaml yet: not started
+  if [ -n "$last" ] && [ -n "$want" ] && [ "$last" -ge $(( want - 1 )) ]; then
+    echo "[reproduce] $dir: finished, skipped"; return
+  fi
+  if [ -n "$last" ]; then run "$dir" python tools/train.py resume="$dir" ${TRAIN_ARGS:-}
   else run "$dir" python tools/train.py checkpoint_dir="$dir" "$@" ${TRAIN_ARGS:-}; fi
 }
 play() {  # play <out> <args...>: evaluate once (skipped if its metrics.json exists)
