@@ -19,7 +19,8 @@ TINY = {
 
 
 def reproduce(out, timeout=1500, **env):
-    e = {**os.environ, "OUT": str(out), **TINY, **env}
+    # OUT as a batch system exports it (its own output folder): reproduce.sh must not write there
+    e = {**os.environ, "RESULTS": str(out), "OUT": str(out.parent / "exported_out"), **TINY, **env}
     p = subprocess.run(["bash", "tools/reproduce.sh"], cwd=ROOT, env=e, capture_output=True, text=True,
                        timeout=timeout, check=False)
     return p.returncode, p.stdout + p.stderr
@@ -37,6 +38,7 @@ def test_runs_warm_started_then_a_second_call_skips_everything(tmp_path):
     first = checkpoints(out)
     assert {"g1_hard/model_1.pt", "g1_soft/model_1.pt"} <= set(first), first
     assert not (out / "track_hard").exists()  # STAGES=complete: no ablation
+    assert not (tmp_path / "exported_out").exists()  # RESULTS, not the environment's OUT
     for d in ("play_g1_soft", "play_g1_hard", "stat_g1_soft"):
         assert (out / d / "metrics.json").is_file(), d
     table = (out / "table.md").read_text()

@@ -14,13 +14,15 @@
 #   INIT=<checkpoint>                    start the hard stages from it (init_checkpoint=), e.g. policies/g1_hard_default.pt
 #   DEADLINE=<seconds>                   stop before this much wall-clock has passed (each command gets a timeout);
 #                                        exits 75 with what is left to do; re-run to continue (time-limited jobs)
+#   RESULTS=<folder>                     where runs, evaluations and table.md go (default logs/reproduce/<motion name>;
+#                                        not OUT, which batch systems often export for their own output folder)
 # A CPU smoke run:
 #   TRAIN_ARGS="device=cpu agent.num_envs=2 agent.max_iterations=1" PLAY_ARGS="device=cpu video=false" STAT_WORLDS=2 bash tools/reproduce.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
 MOTION=${1:-default}
 NAME=$( [ "$MOTION" = default ] && echo default || basename "${MOTION%.*}" )
-OUT=${OUT:-logs/reproduce/$NAME}
+OUT=${RESULTS:-logs/reproduce/$NAME}
 STAGES=${STAGES:-complete ablation}
 T0=$SECONDS
 for s in $STAGES; do
