@@ -22,13 +22,13 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 MOTION=${1:-default}
 NAME=$( [ "$MOTION" = default ] && echo default || basename "${MOTION%.*}" )
-OUT=${RESULTS:-logs/reproduce/$NAME}
+RESULTS=${RESULTS:-logs/reproduce/$NAME}
 STAGES=${STAGES:-complete ablation}
 T0=$SECONDS
 for s in $STAGES; do
   case $s in complete|ablation) ;; *) echo "[reproduce] unknown stage '$s' in STAGES (known: complete, ablation)" >&2; exit 2 ;; esac
 done
-mkdir -p "$OUT"
+mkdir -p "$RESULTS"
 
 budget() {  # seconds a command may still take (DEADLINE unset: 0 = no limit); fails when under 20 s
   if [ -z "${DEADLINE:-}" ]; then echo 0; return; fi
@@ -67,8 +67,8 @@ play() {  # play <out> <args...>: evaluate once (skipped if its metrics.json exi
   run "$out" python tools/play.py out="$out" "$@" ${PLAY_ARGS:-}
 }
 pair() {  # pair <prefix> <hard task> <soft task>: the two training stages of one reward
-  train "$OUT/${1}_hard" task="$2" motion="$MOTION" ${INIT:+init_checkpoint="$INIT"} ${HARD_ARGS:-}
-  train "$OUT/${1}_soft" task="$3" motion="$MOTION" init_checkpoint="$OUT/${1}_hard" ${SOFT_ARGS:-}
+  train "$RESULTS/${1}_hard" task="$2" motion="$MOTION" ${INIT:+init_checkpoint="$INIT"} ${HARD_ARGS:-}
+  train "$RESULTS/${1}_soft" task="$3" motion="$MOTION" init_checkpoint="$RESULTS/${1}_hard" ${SOFT_ARGS:-}
 }
 for s in $STAGES; do
   case $s in
@@ -79,14 +79,14 @@ done
 
 tables=()
 if [[ " $STAGES " == *" ablation "* ]]; then
-  play "$OUT/play_track_soft" checkpoint="$OUT/track_soft" floor=soft label=tracking_only; tables+=("$OUT/play_track_soft")
+  play "$RESULTS/play_track_soft" checkpoint="$RESULTS/track_soft" floor=soft label=tracking_only; tables+=("$RESULTS/play_track_soft")
 fi
 if [[ " $STAGES " == *" complete "* ]]; then
-  play "$OUT/play_g1_soft" checkpoint="$OUT/g1_soft" floor=soft label=complete_reward
-  play "$OUT/play_g1_hard" checkpoint="$OUT/g1_hard" floor=hard label=g1_hard_on_hard
-  play "$OUT/stat_g1_soft" checkpoint="$OUT/g1_soft" floor=soft num_envs="${STAT_WORLDS:-1000}" noise=train \
+  play "$RESULTS/play_g1_soft" checkpoint="$RESULTS/g1_soft" floor=soft label=complete_reward
+  play "$RESULTS/play_g1_hard" checkpoint="$RESULTS/g1_hard" floor=hard label=g1_hard_on_hard
+  play "$RESULTS/stat_g1_soft" checkpoint="$RESULTS/g1_soft" floor=soft num_envs="${STAT_WORLDS:-1000}" noise=train \
     video=false snapshots=0 label=complete_reward_noisy
-  tables+=("$OUT/play_g1_soft" "$OUT/stat_g1_soft" "$OUT/play_g1_hard")
+  tables+=("$RESULTS/play_g1_soft" "$RESULTS/stat_g1_soft" "$RESULTS/play_g1_hard")
 fi
-python tools/compare.py "${tables[@]}" --paper | tee "$OUT/table.md"
-echo "[reproduce] $OUT complete in $(( SECONDS - T0 )) s"
+python tools/compare.py "${tables[@]}" --paper | tee "$RESULTS/table.md"
+echo "[reproduce] $RESULTS complete in $(( SECONDS - T0 )) s"
