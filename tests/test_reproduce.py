@@ -51,6 +51,16 @@ def test_runs_warm_started_then_a_second_call_skips_everything(tmp_path):
     assert checkpoints(out) == first  # nothing re-trained or re-written
 
 
+def test_init_warm_starts_the_complete_reward_only_never_the_ablation(tmp_path):
+    out = tmp_path / "rep"
+    rc, log = reproduce(out, STAGES="ablation")
+    assert rc == 0, log[-4000:]
+    assert "the ablation starts from scratch" in log
+    assert "initialised from policies/g1_hard_default.pt" not in log  # warm-started, it would not be an ablation
+    assert {"track_hard/model_1.pt", "track_soft/model_1.pt"} <= set(checkpoints(out))
+    assert "tracking_only" in (out / "table.md").read_text()
+
+
 def test_deadline_too_short_exits_75_and_starts_nothing(tmp_path):
     out = tmp_path / "rep"
     rc, log = reproduce(out, timeout=120, DEADLINE="5")

@@ -11,7 +11,9 @@
 #   TRAIN_ARGS / HARD_ARGS / SOFT_ARGS  extra train.py overrides for every / the hard / the soft stages
 #   PLAY_ARGS, STAT_WORLDS               extra play.py overrides; worlds of the noisy evaluation (1000)
 #   STAGES="complete ablation"           which reward(s) to train: complete (g1_*), ablation (tracking only)
-#   INIT=<checkpoint>                    start the hard stages from it (init_checkpoint=), e.g. policies/g1_hard_default.pt
+#   INIT=<checkpoint>                    start the complete-reward hard stage from it (init_checkpoint=), e.g.
+#                                        policies/g1_hard_default.pt; the ablation always starts from scratch
+#                                        (warm-started from a complete-reward policy it would not be an ablation)
 #   DEADLINE=<seconds>                   stop before this much wall-clock has passed (each command gets a timeout);
 #                                        exits 75 with what is left to do; re-run to continue (time-limited jobs)
 #   RESULTS=<folder>                     where runs, evaluations and table.md go (default logs/reproduce/<motion name>;
@@ -66,14 +68,15 @@ play() {  # play <out> <args...>: evaluate once (skipped if its metrics.json exi
   if [ -f "$out/metrics.json" ]; then echo "[reproduce] $out: done, skipped"; return; fi
   run "$out" python tools/play.py out="$out" "$@" ${PLAY_ARGS:-}
 }
-pair() {  # pair <prefix> <hard task> <soft task>: the two training stages of one reward
-  train "$RESULTS/${1}_hard" task="$2" motion="$MOTION" ${INIT:+init_checkpoint="$INIT"} ${HARD_ARGS:-}
+pair() {  # pair <prefix> <hard task> <soft task> [<init checkpoint>]: the two training stages of one reward
+  train "$RESULTS/${1}_hard" task="$2" motion="$MOTION" ${4:+init_checkpoint="$4"} ${HARD_ARGS:-}
   train "$RESULTS/${1}_soft" task="$3" motion="$MOTION" init_checkpoint="$RESULTS/${1}_hard" ${SOFT_ARGS:-}
 }
 for s in $STAGES; do
   case $s in
-    complete) pair g1 g1_hard g1_soft ;;
-    ablation) pair track ablation_track_only ablation_track_only_soft ;;
+    complete) pair g1 g1_hard g1_soft "${INIT:-}" ;;
+    ablation) if [ -n "${INIT:-}" ]; then echo "[reproduce] INIT=$INIT: complete-reward stage only; the ablation starts from scratch"; fi
+              pair track ablation_track_only ablation_track_only_soft ;;
   esac
 done
 
