@@ -10,7 +10,12 @@ from standup.managers.terms import register
 
 @register("event")
 def reset_to_reference(env, mask: torch.Tensor, start_frames: int = 6):
-    """Start from a reference frame drawn uniformly from the first ``start_frames`` frames."""
+    """Start from a reference frame drawn uniformly from the first ``start_frames`` frames
+    (the paper: 6; the number of reference frames: reference-state initialisation along the whole motion)."""
+    num_frames = len(env.motion_qpos)
+    if not 1 <= start_frames <= num_frames:  # a CUDA index past the end is a device-side assert, not an error
+        raise ValueError(f"reset_to_reference: start_frames={start_frames} must be in [1, {num_frames}] "
+                         f"(the reference motion has {num_frames} frames)")
     frames = torch.randint(0, start_frames, (env.num_envs,), device=env.device)
     env.start_frame = torch.where(mask, frames, env.start_frame)
     env.reset_qpos[:] = env.motion_qpos[env.start_frame]
