@@ -170,6 +170,16 @@ def test_reset_events_sample_start_frames_and_noise():
     for bad in (0, 11):
         with pytest.raises(ValueError, match=f"start_frames={bad} must be in \\[1, 10\\].*10 frames"):
             events.reset_to_reference(env, mask, start_frames=bad)
+    events.reset_to_reference(env, mask, start_frames=3, first_frame=7)  # the last three frames
+    assert set(env.start_frame[mask].tolist()) == {7, 8, 9}
+    assert (env.reset_qpos[mask, 0] == env.start_frame[mask].float()).all()  # the state of the drawn frame
+    events.reset_to_reference(env, mask, start_frames=1, first_frame=9)
+    assert (env.start_frame[mask] == 9).all()
+    with pytest.raises(ValueError, match="start_frames=4 must be in \\[1, 3\\].*first_frame=7"):
+        events.reset_to_reference(env, mask, start_frames=4, first_frame=7)
+    for bad in (-1, 10):
+        with pytest.raises(ValueError, match=f"first_frame={bad} must be in \\[0, 9\\]"):
+            events.reset_to_reference(env, mask, start_frames=1, first_frame=bad)
 
 
 def test_curriculum_is_linear_in_progress():

@@ -49,16 +49,21 @@ def test_play_and_compare(tmp_path):
     assert "untrained" in table and "reference_pd@soft" in table and "Final pelvis height" in table
     assert "0.792" in table  # the paper's complete-reward column
 
-    # stochastic=true samples the action distribution: two worlds from the same start act differently
+    # stochastic=true samples the action distribution: two worlds from the same start act differently;
+    # start_frame=500 starts them from reference frame 500 instead of 0
     c = tmp_path / "sampled"
     run("tools/play.py", f"checkpoint={ckpt}", "device=cpu", "floor=soft", "num_envs=2", f"out={c}", "video=false",
-        "snapshots=0", "plots=false", "stochastic=true")
+        "snapshots=0", "plots=false", "stochastic=true", "start_frame=500")
     same = np.load(a / "rollout.npz")["ctrl"]
     sampled = np.load(c / "rollout.npz")["ctrl"]
     assert np.allclose(same[:, 0], same[:, 1], atol=1e-4)  # mean actions, no reset noise: the same worlds
     assert np.abs(sampled[:, 0] - sampled[:, 1]).max() > 0.1
     m = json.loads((c / "metrics.json").read_text())
-    assert m["actions"] == "stochastic" and m["label"].endswith("+stochastic")
+    assert m["actions"] == "stochastic" and m["label"].endswith("+stochastic+from_frame_500")
+    r = np.load(c / "rollout.npz")
+    assert np.allclose(r["phase"][0], 500 / (int(r["num_ref_frames"]) - 1))
+    assert np.allclose(r["qpos"][0], r["ref_qpos"][0], atol=1e-5)  # the state of frame 500, no reset noise
+    assert not np.allclose(r["qpos"][0], np.load(a / "rollout.npz")["qpos"][0], atol=1e-2)  # not frame 0
 
 
 def test_stochastic_needs_a_policy():

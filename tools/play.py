@@ -6,7 +6,8 @@
   python tools/play.py checkpoint=... noise_q=0.05 noise_qd=0.2 num_envs=2000   # stronger noise
   python tools/play.py checkpoint=none floor=hard          # no policy: PD tracks the reference (baseline)
   python tools/play.py checkpoint=... stochastic=true num_envs=64   # actions sampled as in training
-Keys: checkpoint, out, num_envs, device, noise (none|train), noise_q, noise_qd, stochastic, video, snapshots,
+  python tools/play.py checkpoint=... start_frame=600      # start from reference frame 600 (default 0)
+Keys: checkpoint, out, num_envs, device, noise (none|train), noise_q, noise_qd, stochastic, start_frame, video, snapshots,
 label, save_rollout, plots, seed, task (with checkpoint=none), floor (hard|soft), motion,
 and any env.* key of the task config.
 """

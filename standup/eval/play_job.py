@@ -57,9 +57,10 @@ def build_task(cfg_path: Path | None, overrides: dict, task_name: str = "g1_soft
     return to_task(cfg)
 
 
-def set_reset_noise(task, noise_q: float, noise_qd: float, start_frames: int):
+def set_reset_noise(task, noise_q: float, noise_qd: float, start_frames: int, first_frame: int = 0):
     ev = task.env.events
     ev["start_frame"].params["start_frames"] = start_frames
+    ev["start_frame"].params["first_frame"] = first_frame
     ev["joint_noise"].params["std"] = noise_q
     ev["velocity_noise"].params["std"] = noise_qd
     task.env.curriculum = {}
@@ -133,7 +134,7 @@ def zero_policy(obs):
 
 def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", noise_q=None, noise_qd=None,
         video=True, snapshots=6, label=None, save_rollout=None, plots=True, seed=0, task="g1_soft",
-        stochastic=False, **overrides) -> dict:
+        stochastic=False, start_frame=0, **overrides) -> dict:
     from standup.envs.standup_env import StandUpEnv
 
     if isinstance(checkpoint, str) and checkpoint.lower() == "none":  # the reference through the PD actuators
@@ -152,12 +153,12 @@ def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", nois
     qd = qd if noise_qd is None else float(noise_qd)
     if noise_q is not None or noise_qd is not None:
         frames = 6
-    set_reset_noise(task, q, qd, frames)
+    set_reset_noise(task, q, qd, frames, first_frame=int(start_frame))
     if stochastic and cfg_path is None:
         raise ValueError("stochastic=true samples the policy's action distribution: give a checkpoint, not none")
     actions = "stochastic" if stochastic else "deterministic"
     label = label or (f"{'reference_pd' if cfg_path is None else task.task_name}@{task.env.floor.name}"
-                      + ("+stochastic" if stochastic else ""))
+                      + ("+stochastic" if stochastic else "") + (f"+from_frame_{start_frame}" if start_frame else ""))
     out = Path(out or Path("logs") / "play" / f"{ckpt.stem}_{task.env.floor.name}_{time.strftime('%Y%m%d_%H%M%S')}")
     torch.manual_seed(int(seed))
     env = StandUpEnv(task.env, num_envs=int(num_envs), device=device)
@@ -166,7 +167,7 @@ def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", nois
         mean_policy = policy
         policy = lambda obs: mean_policy(obs, stochastic_output=True)
     print(f"[play] {ckpt} task={task.task_name} floor={task.env.floor.name} motion={env.motion.source} "
-          f"worlds={env.num_envs} noise_q={q} noise_qd={qd} actions={actions} "
+          f"worlds={env.num_envs} noise_q={q} noise_qd={qd} actions={actions} start_frame={start_frame} "
           f"device={env.device}", flush=True)
     r = rollout(env, policy, label)
     if save_rollout is None:  # a many-world rollout is large (T x N x 36 floats): keep only its metrics
