@@ -54,16 +54,15 @@ def test_play_and_compare(tmp_path):
     c = tmp_path / "sampled"
     run("tools/play.py", f"checkpoint={ckpt}", "device=cpu", "floor=soft", "num_envs=2", f"out={c}", "video=false",
         "snapshots=0", "plots=false", "stochastic=true", "start_frame=500")
-    same = np.load(a / "rollout.npz")["ctrl"]
-    sampled = np.load(c / "rollout.npz")["ctrl"]
+    first, r = np.load(a / "rollout.npz"), np.load(c / "rollout.npz")
+    same, sampled = first["ctrl"], r["ctrl"]
     assert np.allclose(same[:, 0], same[:, 1], atol=1e-4)  # mean actions, no reset noise: the same worlds
     assert np.abs(sampled[:, 0] - sampled[:, 1]).max() > 0.1
     m = json.loads((c / "metrics.json").read_text())
     assert m["actions"] == "stochastic" and m["label"].endswith("+stochastic+from_frame_500")
-    r = np.load(c / "rollout.npz")
     assert np.allclose(r["phase"][0], 500 / (int(r["num_ref_frames"]) - 1))
     assert np.allclose(r["qpos"][0], r["ref_qpos"][0], atol=1e-5)  # the state of frame 500, no reset noise
-    assert not np.allclose(r["qpos"][0], np.load(a / "rollout.npz")["qpos"][0], atol=1e-2)  # not frame 0
+    assert not np.allclose(r["qpos"][0], first["qpos"][0], atol=1e-2)  # not frame 0
 
 
 def test_stochastic_needs_a_policy():
