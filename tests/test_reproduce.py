@@ -1,12 +1,15 @@
 """tools/reproduce.sh: the end-to-end experiment script continues where it stopped (time-limited jobs).
 
 A tiny CPU run of the complete-reward stages (2 iterations of 2 worlds each, warm-started from the
-shipped hard policy), then the same command again: it must train and evaluate nothing twice. A
-DEADLINE too short for any work exits 75 (re-run to continue) and starts nothing."""
+shipped hard policy, HARD_ARGS for the hard stage only), then the same command again: it must train
+and evaluate nothing twice. A DEADLINE too short for any work exits 75 (re-run to continue) and
+starts nothing."""
 
 import os
 import subprocess
 from pathlib import Path
+
+from omegaconf import OmegaConf
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = {
@@ -15,6 +18,8 @@ TINY = {
     "TRAIN_ARGS": "device=cpu agent.num_envs=2 agent.num_steps_per_env=4 agent.max_iterations=2",
     "PLAY_ARGS": "device=cpu video=false snapshots=0 plots=false",
     "STAT_WORLDS": "2",
+    # reference-state initialisation in the hard stage only (start frame drawn from the first 5 frames)
+    "HARD_ARGS": "env.events.start_frame.params.start_frames=5",
 }
 
 
@@ -38,6 +43,9 @@ def test_runs_warm_started_then_a_second_call_skips_everything(tmp_path):
     first = checkpoints(out)
     assert {"g1_hard/model_1.pt", "g1_soft/model_1.pt"} <= set(first), first
     assert not (out / "track_hard").exists()  # STAGES=complete: no ablation
+    start = {st: OmegaConf.load(out / st / "config.yaml").env.events.start_frame.params.start_frames
+             for st in ("g1_hard", "g1_soft")}
+    assert start == {"g1_hard": 5, "g1_soft": 6}, start  # HARD_ARGS reached the hard stage, not the soft one
     assert not (tmp_path / "exported_out").exists()  # RESULTS, not the environment's OUT
     for d in ("play_g1_soft", "play_g1_hard", "stat_g1_soft"):
         assert (out / d / "metrics.json").is_file(), d

@@ -8,7 +8,9 @@
 # Re-running the same command continues: finished stages and evaluations are skipped, an
 # interrupted training stage resumes from its last checkpoint (resume=<its folder>).
 # Environment variables:
-#   TRAIN_ARGS / HARD_ARGS / SOFT_ARGS  extra train.py overrides for every / the hard / the soft stages
+#   TRAIN_ARGS / HARD_ARGS / SOFT_ARGS  extra train.py overrides for every / the hard / the soft stages, e.g.
+#                                        HARD_ARGS=env.events.start_frame.params.start_frames=<frames>: hard-stage
+#                                        start frame drawn over the whole motion (the soft stage keeps the first 6)
 #   PLAY_ARGS, STAT_WORLDS               extra play.py overrides; worlds of the noisy evaluation (1000)
 #   STAGES="complete ablation"           which reward(s) to train: complete (g1_*), ablation (tracking only)
 #   INIT=<checkpoint>                    start the complete-reward hard stage from it (init_checkpoint=), e.g.
