@@ -58,3 +58,48 @@ def test_shipped_ablation_falls_with_its_mean_action_and_stands_with_sampled_act
     assert k["max_pelvis_height_m"] > 0.7 and k["final_pelvis_height_m"] < 0.3 and k["success_rate"] == 0.0
     m = play(tmp_path / "sampled", ckpt, "floor=soft", "stochastic=true", "num_envs=4")
     assert m["actions"] == "stochastic" and m["summary"]["successes"] >= 3, m["summary"]
+
+
+# ------------------------------------------------- the authors' clip (its checkpoints ship, the CSV may not)
+
+CLIP = {"bones_bal_rsi_g1_hard": ("g1_hard", 1047), "bones_bal_rsi_g1_soft": ("g1_soft", 6)}
+
+
+@pytest.mark.parametrize("name", sorted(CLIP))
+def test_clip_policies_are_small_and_keep_their_training_setup(name):
+    """Reference-state initialisation in the hard stage only (the whole balanced clip, 1047 frames);
+    the soft stage fine-tunes it from the paper's first 6 frames (policies/README.md)."""
+    import torch
+
+    task_name, start_frames = CLIP[name]
+    pt, cfg = POLICIES / f"{name}.pt", POLICIES / f"{name}.yaml"
+    assert pt.stat().st_size < 4e6
+    assert "optimizer_state_dict" not in torch.load(pt, map_location="cpu", weights_only=False)
+    task = OmegaConf.load(cfg)
+    assert task.task_name == task_name and task.env.motion.endswith("bones_balanced.npz")
+    assert task.env.events.start_frame.params.start_frames == start_frames
+
+
+def test_play_names_a_training_motion_that_is_not_here(tmp_path):
+    from standup.eval.play_job import build_task
+
+    cfg = OmegaConf.load(POLICIES / "bones_bal_rsi_g1_soft.yaml")
+    cfg.env.motion = str(tmp_path / "clip_bal.npz")  # absent, as on a fresh clone
+    OmegaConf.save(cfg, tmp_path / "policy.yaml")
+    with pytest.raises(FileNotFoundError, match=r"trained on motion .*clip_bal\.npz.*give motion="):
+        build_task(tmp_path / "policy.yaml", {})
+    assert build_task(tmp_path / "policy.yaml", {"motion": "default"}).env.motion == "default"
+
+
+def test_clip_policy_stands_on_the_authors_clip(tmp_path):
+    """The shipped soft policy on the clip it was trained on, read from ../shared/reference."""
+    from standup.paths import SHARED_REFERENCE
+
+    clip = SHARED_REFERENCE / "stand_up_lying_R_002__A475_new.csv"
+    if not clip.is_file():
+        pytest.skip(f"{clip} not present (the BONES-SEED licence keeps it out of the project)")
+    m = play(tmp_path, f"checkpoint={POLICIES / 'bones_bal_rsi_g1_soft.pt'}", f"motion={clip}",
+             "env.motion_height=balanced", "floor=soft")
+    k = m["metrics"]
+    assert abs(k["final_pelvis_height_m"] - STAND_HEIGHT) < 0.03, k["final_pelvis_height_m"]
+    assert k["final_uprightness"] > 0.98 and k["completion_rate"] == 1.0 and k["success_rate"] == 1.0

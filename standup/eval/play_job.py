@@ -48,6 +48,8 @@ def build_task(cfg_path: Path | None, overrides: dict, task_name: str = "g1_soft
         cfg = OmegaConf.load(cfg_path)
     if "motion" in overrides:
         cfg.env.motion = overrides["motion"]
+    elif cfg_path is not None:
+        _check_trained_motion(cfg.env.motion, cfg_path)
     if "floor" in overrides:
         preset = floor_presets.preset(overrides["floor"])
         cfg.env.floor = OmegaConf.structured(preset)
@@ -55,6 +57,19 @@ def build_task(cfg_path: Path | None, overrides: dict, task_name: str = "g1_soft
         if k.startswith("env."):
             OmegaConf.update(cfg, k, v, merge=True)
     return to_task(cfg)
+
+
+def _check_trained_motion(spec: str, cfg_path: Path) -> None:
+    """A policy plays its training motion unless motion= says otherwise; say so when that file is
+    not on this machine (e.g. a policy trained on a BONES-SEED clip, which cannot ship)."""
+    from standup.motion import resolve_motion_path
+
+    try:
+        resolve_motion_path(spec)
+    except FileNotFoundError:
+        raise FileNotFoundError(
+            f"this policy was trained on motion {spec!r} ({cfg_path}), which is not on this machine; "
+            f"give motion=<path to that motion's .csv or .npz>") from None
 
 
 def set_reset_noise(task, noise_q: float, noise_qd: float, start_frames: int, first_frame: int = 0):
