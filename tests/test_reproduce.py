@@ -18,7 +18,7 @@ TINY = {
     "TRAIN_ARGS": "device=cpu agent.num_envs=2 agent.num_steps_per_env=4 agent.max_iterations=2",
     "PLAY_ARGS": "device=cpu video=false snapshots=0 plots=false",
     "STAT_WORLDS": "2",
-    # reference-state initialisation in the hard stage only (start frame drawn from the first 5 frames)
+    # a hard-stage-only override (the soft stage keeps the task's 6); RSI would pass the motion's frame count
     "HARD_ARGS": "env.events.start_frame.params.start_frames=5",
 }
 

@@ -22,15 +22,20 @@ def play(tmp_path, *args):
     return json.loads((out / "metrics.json").read_text())
 
 
-@pytest.mark.parametrize("name", ["g1_hard_default", "g1_soft_default", "ablation_track_only_soft"])
-def test_shipped_files_are_small_weights_with_their_config(name):
+def shipped_config(name):
+    """policies/<name>.pt is small weights only (tools/ship_policy.py, no optimiser state); its config."""
     import torch
 
-    pt, cfg = POLICIES / f"{name}.pt", POLICIES / f"{name}.yaml"
-    assert pt.stat().st_size < 4e6  # weights only (tools/ship_policy.py), no optimiser state
+    pt = POLICIES / f"{name}.pt"
+    assert pt.stat().st_size < 4e6
     saved = torch.load(pt, map_location="cpu", weights_only=False)
     assert "optimizer_state_dict" not in saved and {"actor_state_dict", "critic_state_dict"} <= set(saved)
-    task = OmegaConf.load(cfg)
+    return OmegaConf.load(POLICIES / f"{name}.yaml")
+
+
+@pytest.mark.parametrize("name", ["g1_hard_default", "g1_soft_default", "ablation_track_only_soft"])
+def test_shipped_files_are_small_weights_with_their_config(name):
+    task = shipped_config(name)
     assert task.task_name == name.removesuffix("_default") and task.env.motion == "default"
 
 
@@ -69,13 +74,8 @@ CLIP = {"bones_bal_rsi_g1_hard": ("g1_hard", 1047), "bones_bal_rsi_g1_soft": ("g
 def test_clip_policies_are_small_and_keep_their_training_setup(name):
     """Reference-state initialisation in the hard stage only (the whole balanced clip, 1047 frames);
     the soft stage fine-tunes it from the paper's first 6 frames (policies/README.md)."""
-    import torch
-
     task_name, start_frames = CLIP[name]
-    pt, cfg = POLICIES / f"{name}.pt", POLICIES / f"{name}.yaml"
-    assert pt.stat().st_size < 4e6
-    assert "optimizer_state_dict" not in torch.load(pt, map_location="cpu", weights_only=False)
-    task = OmegaConf.load(cfg)
+    task = shipped_config(name)
     assert task.task_name == task_name and task.env.motion.endswith("bones_balanced.npz")
     assert task.env.events.start_frame.params.start_frames == start_frames
 
