@@ -129,3 +129,23 @@ def test_bad_reward_scale_is_refused_before_building_anything(bad):
     task.env.reward_scale = bad
     with pytest.raises(ValueError, match="reward_scale"):
         StandUpEnv(task.env, num_envs=1, device="cpu")
+
+
+def test_last_action_observation_is_the_action_just_applied(env):
+    """o_{t+1} carries a_t (paper: a_{t-1} in o_t), not the action before it; zero after a reset;
+    the smoothness penalty still sees a_t - a_{t-1}."""
+    env.reset()
+    last = slice(255 - 29, 255)  # the last block of the paper's observation
+    assert torch.equal(env.obs["policy"][:, last], torch.zeros(N, 29))
+    g = torch.Generator().manual_seed(3)
+    a1 = 3.0 * torch.rand(N, env.num_actions, generator=g) - 1.5  # some entries outside [-1, 1]
+    a2 = 2.0 * torch.rand(N, env.num_actions, generator=g) - 1.0
+    obs, _, _, _ = env.step(a1)
+    torch.testing.assert_close(obs["policy"][:, last], a1.clamp(-1, 1))
+    obs, _, _, _ = env.step(a2)
+    torch.testing.assert_close(obs["policy"][:, last], a2)
+    torch.testing.assert_close(env.prev_actions, a1.clamp(-1, 1))
+    torch.testing.assert_close(env.reward_manager.step_values["action_smoothness"],
+                               -0.005 * (a2 - a1.clamp(-1, 1)).square().mean(-1))
+    env.reset()
+    assert torch.equal(env.get_observations()["policy"][:, last], torch.zeros(N, 29))

@@ -84,11 +84,25 @@ def test_rms_pooled_over_worlds():
     assert pooled == pytest.approx(math.sqrt((0.01 + 0.09) / 2))
 
 
-def test_completion_needs_phase_end_and_full_duration():
-    assert M.completed(make_rollout(motion_duration=0.0, stand_interval=2.0))[0]  # t[-1] = 2.0 s
-    assert not M.completed(make_rollout(motion_duration=0.5, stand_interval=2.0))[0]
-    assert not M.completed(make_rollout(phase=np.full((101, 1), 0.9)))[0]
-    assert M.completed(make_rollout(phase=np.full((101, 1), np.nan)))[0]  # phase not recorded
+def test_reaching_the_end_needs_phase_end_and_full_duration():
+    assert M.reached_end(make_rollout(motion_duration=0.0, stand_interval=2.0))[0]  # t[-1] = 2.0 s
+    assert not M.reached_end(make_rollout(motion_duration=0.5, stand_interval=2.0))[0]
+    assert not M.reached_end(make_rollout(phase=np.full((101, 1), 0.9)))[0]
+    assert M.reached_end(make_rollout(phase=np.full((101, 1), np.nan)))[0]  # phase not recorded
+
+
+def test_completion_means_standing_at_the_end_of_the_reference():
+    """A world that lies on the floor to the end reached the end but did not complete the motion."""
+    h = np.stack([ramp_height(top=0.8)[:, 0], np.full(101, 0.07), ramp_height(top=0.8)[:, 0]], axis=1)
+    term = np.zeros((101, 3), bool)
+    term[90, 2] = True  # stood, then a failure termination before the end
+    m = M.compute_metrics(make_rollout(N=3, pelvis_height=h, terminated=term))
+    pw = m["per_world"]
+    assert pw["reached_end"] == [True, True, False]
+    assert pw["completed"] == [True, False, False]
+    assert m["metrics"]["reached_end_rate"] == pytest.approx(2 / 3)
+    assert m["metrics"]["completion_rate"] == pytest.approx(1 / 3)
+    assert "stood" in m["summary"]["definitions"]["completion_rate"]
 
 
 def test_time_to_stand_waits_for_the_last_rise():

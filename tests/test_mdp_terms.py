@@ -190,6 +190,20 @@ def test_curriculum_is_linear_in_progress():
         assert v == pytest.approx(expect) and cfg.events["joint_noise"].params["std"] == pytest.approx(expect)
 
 
+def test_start_state_curriculum_anneals_from_the_whole_motion_to_the_first_frames():
+    """1000 reference frames: every frame at progress 0, the first 6 from progress 0.7 on; and the reset
+    event then draws frames only from the current range."""
+    cfg = SimpleNamespace(events={"start_frame": SimpleNamespace(params={"start_frames": 6})})
+    for p, expect in [(0.0, 1000), (0.35, 503), (0.7, 6), (1.0, 6)]:
+        env = SimpleNamespace(cfg=cfg, training_progress=lambda p=p: p, motion_qpos=torch.zeros(1000, 36))
+        assert curriculum.anneal_start_frames(env, "start_frame", end=6, until=0.7) == expect
+        assert cfg.events["start_frame"].params["start_frames"] == expect
+    with pytest.raises(ValueError, match="end=0 must be in \\[1, 1000\\]"):
+        curriculum.anneal_start_frames(env, end=0)
+    with pytest.raises(ValueError, match="until=0"):
+        curriculum.anneal_start_frames(env, until=0.0)
+
+
 def test_unknown_terms_name_the_problem():
     with pytest.raises(KeyError, match="Did you mean.*joint_pos_tracking"):
         resolve("reward", "joint_pos_trackin")

@@ -21,7 +21,9 @@ from standup.eval.record import Rollout
 
 @dataclass(frozen=True)
 class SuccessCriteria:
-    """success = completed AND final height >= height_frac * h_stand AND final uprightness >= min_uprightness."""
+    """reached_end = the rollout ran to the reference's end + stand interval without a failure termination;
+    completed = reached_end AND final pelvis height >= height_frac * h_stand (it stood at the end);
+    success = completed AND final uprightness >= min_uprightness."""
 
     height_frac: float = 0.9
     min_uprightness: float = 0.95
@@ -34,6 +36,14 @@ class StandCriteria:
     up_height: float = 0.7
     down_height: float = 0.5
 
+
+DEFINITIONS = {
+    "reached_end_rate": "fraction of worlds that ran to the end of the reference + stand interval without a "
+                        "failure termination (what 'completion' meant before: true also for a world lying on the floor)",
+    "completion_rate": "fraction of worlds that reached the end AND ended with pelvis height >= "
+                       "criteria.height_frac * stand_height_m (they stood at the end)",
+    "success_rate": "fraction of worlds that completed AND ended with uprightness >= criteria.min_uprightness",
+}
 
 FOOT_LOW_Z = 0.06  # m: a foot (ankle-roll origin) below this counts as on the ground for slip
 
@@ -92,7 +102,7 @@ def rms_error_per_joint(r: Rollout, world: int | None = None) -> np.ndarray:
     return np.sqrt((sq * valid[..., None]).sum(axis=(0, 1)) / valid.sum())
 
 
-def completed(r: Rollout, valid: np.ndarray | None = None) -> np.ndarray:
+def reached_end(r: Rollout, valid: np.ndarray | None = None) -> np.ndarray:
     """(N,) bool: no termination, the reference end was reached (phase >= 1 when recorded) and the
     rollout covers motion_duration + stand_interval (when motion_duration is known), within one step."""
     term = np.asarray(r.terminated, bool).any(axis=0)
@@ -150,6 +160,14 @@ def max_penetration(r: Rollout, valid: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return x[k, np.arange(x.shape[1])], r.t[k]
 
 
+def completed(reached: np.ndarray, final_height: np.ndarray, stand_height: float,
+              c: SuccessCriteria = SuccessCriteria()) -> np.ndarray:
+    """(N,) bool: motion completion = reached the reference's end (``reached_end``) AND stood there
+    (final pelvis height >= c.height_frac * stand_height). A world lying on the floor at the end has
+    reached the end of the reference but has not completed the motion."""
+    return np.asarray(reached, bool) & (np.asarray(final_height) >= c.height_frac * stand_height)
+
+
 def success(done: np.ndarray, final_height: np.ndarray, final_uprightness: np.ndarray, stand_height: float,
             c: SuccessCriteria = SuccessCriteria()) -> np.ndarray:
     """(N,) bool: completed AND final height >= c.height_frac * stand_height AND uprightness >= c.min_uprightness."""
@@ -190,8 +208,9 @@ def per_world_metrics(r: Rollout, criteria: SuccessCriteria = SuccessCriteria(),
     """Every metric as an (N,) array (see module docstring for units)."""
     valid = valid_mask(r.terminated)
     h, up = r.pelvis_height.astype(np.float64), r.uprightness.astype(np.float64)
-    done = completed(r, valid)
     fh, fu = final_value(h, valid), final_value(up, valid)
+    end = reached_end(r, valid)
+    done = completed(end, fh, r.stand_height, criteria)
     t_stand = time_to_stand(r.t, h, valid, stand)
     pen, pen_t = max_penetration(r, valid)
     ratio, joint = peak_torque_ratio(r, valid)
@@ -200,7 +219,7 @@ def per_world_metrics(r: Rollout, criteria: SuccessCriteria = SuccessCriteria(),
         rms_joint_error_rad=rms_joint_error(r, valid)[1],
         final_pelvis_height_m=fh, max_pelvis_height_m=masked_max(h, valid),
         final_uprightness=fu, max_uprightness=masked_max(up, valid),
-        completed=done, success=success(done, fh, fu, r.stand_height, criteria),
+        reached_end=end, completed=done, success=success(done, fh, fu, r.stand_height, criteria),
         max_penetration_mm=pen * 1e3, max_penetration_time_s=pen_t,
         contact_count_max=cnt.max(axis=0).astype(float), contact_count_mean=cnt.sum(axis=0) / valid.sum(axis=0),
         time_to_stand_s=t_stand, foot_slip_mps=foot_slip(r, t_stand, valid),
@@ -231,6 +250,7 @@ def compute_metrics(r: Rollout, criteria: SuccessCriteria = SuccessCriteria(),
         stand_height_m=r.stand_height,
         final_uprightness=_nanmean(pw["final_uprightness"]),
         max_uprightness=_nanmean(pw["max_uprightness"]),
+        reached_end_rate=float(pw["reached_end"].mean()),
         completion_rate=float(pw["completed"].mean()),
         success_rate=k / n,
         max_penetration_mm=float(pw["max_penetration_mm"][worst]),
@@ -246,7 +266,7 @@ def compute_metrics(r: Rollout, criteria: SuccessCriteria = SuccessCriteria(),
     )
     summary = dict(
         num_worlds=n, successes=k, success_rate=k / n, success_ci95=list(wilson_interval(k, n)),
-        criteria=asdict(criteria), stand_criteria=asdict(stand),
+        criteria=asdict(criteria), stand_criteria=asdict(stand), definitions=DEFINITIONS,
         final_pelvis_height_m=distribution(pw["final_pelvis_height_m"]),
         final_uprightness=distribution(pw["final_uprightness"]),
     )

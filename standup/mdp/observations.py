@@ -57,5 +57,9 @@ def phase(env) -> torch.Tensor:
 
 @register("observation")
 def last_action(env) -> torch.Tensor:
-    """a_{t-1}, the previous policy action (after clipping to [-1, 1])."""
-    return env.prev_actions
+    """a_{t-1}: the action applied in the step that led to this observation (clipped to [-1, 1]; 0 after a reset).
+
+    After ``env.step(a)`` this is ``clip(a, -1, 1)`` (``env.actions``), as in the authors' code, which stores the
+    action as ``last_action`` before building the next observation. ``env.prev_actions`` is the one before it
+    (used by the smoothness penalty, a_t - a_{t-1})."""
+    return env.actions
