@@ -50,6 +50,18 @@ class EnvCfg:
     # Episode_Reward/* are the unscaled per-step means, in Table I's units.
     reward_scale: float | None = None
     stand_time: float = 2.0  # standing interval after the reference ends [s]
+    # Which reference frame r_t is scored against (decided against the authors' eval.py):
+    #   "next":      the frame i_{t+1} of the state the step produced (the frame the next observation shows);
+    #   "commanded": the frame i_t the action aimed at (q_cmd = q_ref(i_t) + 0.25 a), as the authors' code
+    #                scores it (its reward is computed before its step counter advances).
+    # Kept at "next": the state after the step is 16 ms (~2 frames at 120 fps) past the commanded frame,
+    # so "next" compares like with like in time; the gap is one policy step either way.
+    reward_frame: str = "next"
+    # The root part (first 6) of the reference velocity q̇_ref: "finite_difference" (of the reference's
+    # root trajectory, like the joints) or "zero" (the authors' code zeroes it and differences the joints
+    # only). Kept at "finite_difference": the reset state then carries the reference's own root motion and
+    # the observation's q̇_ref is a consistent velocity; while lying (the start frames) both are ~0.
+    ref_root_velocity: str = "finite_difference"
     phase_gate: PhaseGateCfg = field(default_factory=PhaseGateCfg)
     observations: dict[str, ObservationGroupCfg] = field(default_factory=dict)  # group -> ordered terms
     rewards: dict[str, RewardTermCfg] = field(default_factory=dict)

@@ -149,3 +149,29 @@ def test_last_action_observation_is_the_action_just_applied(env):
                                -0.005 * (a2 - a1.clamp(-1, 1)).square().mean(-1))
     env.reset()
     assert torch.equal(env.get_observations()["policy"][:, last], torch.zeros(N, 29))
+
+
+@pytest.mark.parametrize("frame", ["next", "commanded"])
+def test_reward_is_scored_against_the_configured_reference_frame(frame):
+    """env.reward_frame: "next" scores the stepped state against i_{t+1}, "commanded" against the
+    frame i_t the action aimed at (the authors' code); the observation shows i_{t+1} either way."""
+    task = tasks.make_task("g1_hard")
+    task.env.motion = "default"
+    task.env.reward_frame = frame
+    task.env.ref_root_velocity = "zero"
+    e = StandUpEnv(task.env, num_envs=2, device="cpu")
+    assert torch.equal(e.motion_qvel[:, :6], torch.zeros(e.num_frames, 6))
+    torch.testing.assert_close(e.motion_qvel[:, 6:], torch.as_tensor(e.motion.qvel[:, 6:], dtype=torch.float32))
+    e.reset()
+    for _ in range(3):
+        before = e.ref_index.clone()
+        obs, _, _, _ = e.step(torch.zeros(2, e.num_actions))
+        assert not torch.equal(before, e.ref_index)
+        scored = before if frame == "commanded" else e.ref_index
+        err = e.qpos[:, 7:] - e.motion_qpos[scored, 7:]
+        pose = 2.0 * torch.exp(-4.0 * err.square().mean(-1))  # weight 2, tracking gate 1 while phase < 0.65
+        torch.testing.assert_close(e.reward_manager.step_values["pose"], pose)
+        torch.testing.assert_close(obs["policy"][:, 69:103], e.motion_qpos[e.ref_index, 2:])  # ref_qpos block
+    task.env.reward_frame = "previous"
+    with pytest.raises(ValueError, match="env.reward_frame must be one of"):
+        StandUpEnv(task.env, num_envs=1, device="cpu")

@@ -27,9 +27,17 @@ def phase_gates(phase: torch.Tensor, start: float, span: float, track_drop: floa
     return {"stand": w, "track": 1.0 - track_drop * w}
 
 
+REWARD_FRAMES = ("next", "commanded")
+REF_ROOT_VELOCITY = ("finite_difference", "zero")
+
+
 class StandUpEnv(VecEnv):
     def __init__(self, cfg: EnvCfg, num_envs: int, device: str | None = "auto"):
         self.cfg = cfg
+        if cfg.reward_frame not in REWARD_FRAMES:
+            raise ValueError(f"env.reward_frame must be one of {REWARD_FRAMES}, got {cfg.reward_frame!r}")
+        if cfg.ref_root_velocity not in REF_ROOT_VELOCITY:
+            raise ValueError(f"env.ref_root_velocity must be one of {REF_ROOT_VELOCITY}, got {cfg.ref_root_velocity!r}")
         rs = cfg.reward_scale
         if rs is not None and not (isinstance(rs, (int, float)) and math.isfinite(rs) and rs > 0):
             raise ValueError(f"env.reward_scale must be a positive number or null (= the policy dt), got {rs!r}")
@@ -49,6 +57,8 @@ class StandUpEnv(VecEnv):
         dev, f32 = self.device, torch.float32
         self.motion_qpos = torch.as_tensor(motion.qpos, dtype=f32, device=dev)
         self.motion_qvel = torch.as_tensor(motion.qvel, dtype=f32, device=dev)
+        if cfg.ref_root_velocity == "zero":
+            self.motion_qvel[:, :6] = 0.0
         self.motion_fps = float(motion.fps)
         self.num_frames = motion.num_frames
         self.reward_scale = self.dt if cfg.reward_scale is None else float(cfg.reward_scale)
@@ -135,11 +145,15 @@ class StandUpEnv(VecEnv):
         self.sim.step()
         self.episode_length_buf += 1
         self.common_step_counter += 1
-        self._update_reference()
+        scored_now = self.cfg.reward_frame == "commanded"  # score against the frame the action aimed at
+        if not scored_now:
+            self._update_reference()
 
         terminated, time_out = self.termination_manager.compute()
         gc = self.cfg.phase_gate
         reward = self.reward_manager.compute(phase_gates(self.phase, gc.start, gc.span, gc.track_drop))
+        if scored_now:
+            self._update_reference()
         done = terminated | time_out
         self._accumulate_log(done, terminated, time_out)
         if self.auto_reset:
