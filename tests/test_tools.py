@@ -107,3 +107,30 @@ def test_a_shipped_policy_cannot_be_resumed_and_says_why(tmp_path):
     strip_checkpoint(tmp_path / "a.pt", tmp_path / "b.pt")
     with pytest.raises(ValueError, match="weights only.*init_checkpoint"):
         StandUpRunner.resume(object.__new__(StandUpRunner), str(tmp_path / "b.pt"))
+
+
+def test_side_by_side_runs_each_training_in_its_own_folder_and_sums_the_throughput(tmp_path):
+    p = subprocess.run([sys.executable, "tools/side_by_side.py", "--out", str(tmp_path), "--stagger", "0",
+                        "--seeds", "1", "2", "--", "device=cpu", "logger=jsonl", "agent.num_envs=2",
+                        "agent.num_steps_per_env=4", "agent.max_iterations=1"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=600, check=False)
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    folders = sorted(d.name for d in tmp_path.iterdir())
+    assert folders == ["0_seed-1", "1_seed-2"]  # named by what differs
+    for d, seed in zip(sorted(tmp_path.iterdir()), (1, 2)):
+        assert (d / "model_0.pt").exists() and f"seed: {seed}" in (d / "config.yaml").read_text()
+    rows = [r for r in p.stdout.splitlines() if r.startswith("| ")]
+    assert [r.split("|")[4].strip() for r in rows[1:3]] == ["8", "8"]  # 2 worlds x 4 steps x 1 iteration each
+    assert rows[-1].split("|")[4].strip() == "16"
+
+
+def test_side_by_side_parses_train_py_closing_line():
+    from tools.side_by_side import parse_trained, plan
+
+    log = "...\n[standup] rank 0/1: trained 720 iterations, 70778880 policy steps in 571.6 s (123 steps/s) -> x\n"
+    assert parse_trained(log) == (720, 70778880, 571.6)
+    assert parse_trained("no closing line") is None
+    runs = plan([["task=g1_hard", "checkpoint_dir=/tmp/mine"], ["task=g1_soft"]], Path("/o"))
+    assert runs[0].folder == Path("/tmp/mine") and runs[0].overrides == ["task=g1_hard", "checkpoint_dir=/tmp/mine"]
+    assert runs[0].name == "0_task-g1_hard_checkpoint_dir-tmp-mine"
+    assert runs[1].folder == Path("/o/1_task-g1_soft") and runs[1].overrides[-1] == "checkpoint_dir=/o/1_task-g1_soft"
