@@ -1,5 +1,6 @@
 """Where the project's data lives (no side effects beyond path arithmetic)."""
 
+import os
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -8,4 +9,5 @@ MOTIONS = ROOT / "motions"
 G1_XML = ASSETS / "g1" / "g1.xml"
 POLICIES = ROOT / "policies"
 # The authors' reference data lives beside the project, never inside it (BONES-SEED licence).
-SHARED_REFERENCE = ROOT.parent / "shared" / "reference"
+# STANDUP_REFERENCE names another folder (e.g. a checkout in a git worktree: /work/shared/reference).
+SHARED_REFERENCE = Path(os.environ.get("STANDUP_REFERENCE", ROOT.parent / "shared" / "reference"))

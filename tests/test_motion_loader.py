@@ -57,6 +57,10 @@ def edited_copy(tmp_path, edit, name="bad.csv"):
     return write_rows(tmp_path / name, header, rows)
 
 
+def add_to_cell(header, rows, row, name, delta):
+    rows[row][header.index(name)] = repr(float(rows[row][header.index(name)]) + delta)
+
+
 def scale_columns(header, rows, names, factor):
     for c in [header.index(n) for n in names]:
         for r in rows:
@@ -169,6 +173,14 @@ def test_finite_difference_against_sinusoid(model):
     ("metres", lambda h, r: scale_columns(h, r, ["root_translateX", "root_translateY", "root_translateZ"], 0.01),
      ["metres"]),
     ("limits", lambda h, r: r[50].__setitem__(h.index("left_knee_joint_dof"), "200"), ["left_knee_joint", "limits"]),
+    ("root_radians", lambda h, r: scale_columns(h, r, ["root_rotateX", "root_rotateY", "root_rotateZ"], np.pi / 180),
+     ["root rotation looks like radians", "column 'root_rotate", "data row"]),
+    ("root_mm", lambda h, r: scale_columns(h, r, ["root_translateX", "root_translateY", "root_translateZ"], 10.0),
+     ["root translation looks like mm", "column 'root_translate", "data row"]),
+    ("pos_spike", lambda h, r: add_to_cell(h, r, 300, "root_translateX", 30.0),
+     ["root translation jumps", "'root_translateX'", "data rows 299 and 300"]),
+    ("rot_spike", lambda h, r: add_to_cell(h, r, 400, "root_rotateZ", 45.0),
+     ["root rotation jumps", "'root_rotateZ'", "data rows 399 and 400"]),
 ])
 def test_bad_input_is_reported(tmp_path, model, case, edit, expect):
     path = edited_copy(tmp_path, edit, f"{case}.csv")
@@ -232,6 +244,33 @@ def test_npz_validation(tmp_path):
     np.savez(bad, qvel=np.zeros((5, 35)), fps=120.0)
     with pytest.raises(MotionFormatError, match="missing arrays"):
         Motion.load(bad)
+
+
+def test_shipped_motions_pass_the_root_checks(model):
+    for name, path in shipped_motions().items():
+        if path.suffix == ".csv":
+            assert read_bones_csv(path, model)[0].num_frames > 100, name
+
+
+def test_non_motion_csv_is_not_quoted(tmp_path, model):
+    secret = tmp_path / "notes.csv"
+    secret.write_text("user,password\nroot,hunter2\nalice,s3cret\n")
+    with pytest.raises(MotionFormatError) as err:
+        load_motion(str(secret), model)
+    msg = str(err.value)
+    assert "not a BONES-SEED motion CSV" in msg and str(secret) in msg
+    for content in ("user", "password", "hunter2", "alice", "s3cret"):
+        assert content not in msg.replace(str(secret), ""), msg
+
+
+def test_binary_file_is_not_a_text_csv(tmp_path, model):
+    blob = tmp_path / "blob.csv"
+    blob.write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(MotionFormatError, match="not a text CSV: " + str(blob)):
+        load_motion(str(blob), model)
+    blob.write_bytes(b"Frame,root_translateX\n0,\x001\n")  # NUL bytes in otherwise valid UTF-8
+    with pytest.raises(MotionFormatError, match="not a text CSV"):
+        load_motion(str(blob), model)
 
 
 def test_load_motion_specs(model):

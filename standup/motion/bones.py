@@ -19,6 +19,7 @@ from __future__ import annotations
 import csv
 import difflib
 import functools
+import io
 import warnings
 from pathlib import Path
 
@@ -29,6 +30,7 @@ from standup.motion.kinematics import (euler_xyz_to_quat, floor_clearance, hand_
                                        quat_to_euler_xyz, quat_to_mat, robot_collision_geoms)
 from standup.motion.motion import MIN_FRAMES, Motion, MotionFormatError
 from standup.motion.retarget import balance_com, lift_hands
+from standup.motion.root_checks import check_root_spikes, check_root_units
 
 FPS = 120.0
 ROOT_POS_SCALE = 0.01  # file units (cm) -> m
@@ -55,16 +57,24 @@ def default_model() -> mujoco.MjModel:
 # ---------------------------------------------------------------- parsing
 
 
-def read_table(path: Path) -> tuple[list[str], np.ndarray]:
-    """Header and (rows, columns) float array of a CSV; non-numeric / non-finite cells are errors."""
+def read_rows(path: Path) -> tuple[list[str], list[list[str]]]:
+    """Header and non-blank rows of a text CSV (cells unparsed); a binary file is "not a text CSV"."""
     if not path.is_file():
         raise FileNotFoundError(f"motion CSV not found: {path}")
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError:
+        text = "\0"
+    if "\0" in text:  # undecodable or NUL bytes: a binary file; nothing of it is quoted
+        raise MotionFormatError(f"not a text CSV: {path}")
+    rows = list(csv.reader(io.StringIO(text, newline="")))
     if not rows:
         raise MotionFormatError(f"{path}: empty file")
-    header = [h.strip() for h in rows[0]]
-    body = [r for r in rows[1:] if any(c.strip() for c in r)]
+    return [h.strip() for h in rows[0]], [r for r in rows[1:] if any(c.strip() for c in r)]
+
+
+def parse_numbers(header: list[str], body: list[list[str]], path: Path) -> np.ndarray:
+    """(rows, columns) float array; non-numeric / non-finite cells are errors."""
     out = np.empty((len(body), len(header)))
     for i, row in enumerate(body):
         if len(row) != len(header):
@@ -81,7 +91,7 @@ def read_table(path: Path) -> tuple[list[str], np.ndarray]:
         i, j = bad[0]
         raise MotionFormatError(f"{path}: {out[i, j]} (NaN/inf) in column {header[j]!r}, data row {i} "
                                 f"(file line {i + 2}); {len(bad)} non-finite cells in all")
-    return header, out
+    return out
 
 
 def column_indices(header: list[str], required: list[str], path: Path) -> list[int]:
@@ -91,6 +101,9 @@ def column_indices(header: list[str], required: list[str], path: Path) -> list[i
     if dup:
         raise MotionFormatError(f"{path}: duplicated columns {dup}")
     missing = [c for c in required if c not in pos]
+    if len(missing) == len(required):  # not a motion: quote nothing of it
+        raise MotionFormatError(f"{path} is not a BONES-SEED motion CSV: its first row has none of the columns "
+                                f"{FRAME_COL!r}, {ROOT_POS_COLS[0]!r}, ..., '<joint>_dof' (see motions/README.md)")
     if missing:
         unused = [h for h in header if h not in required]
         hints = []
@@ -230,15 +243,18 @@ def read_bones_csv(path: str | Path, model: mujoco.MjModel | None = None, fps: f
     path = Path(path)
     model = default_model() if model is None else model
     idx = RobotIndex.from_model(model)
-    header, table = read_table(path)
+    header, body = read_rows(path)
     jcols = [joint_column(j) for j in idx.joint_names]
     cols = column_indices(header, [FRAME_COL, *ROOT_POS_COLS, *ROOT_ROT_COLS, *jcols], path)
+    table = parse_numbers(header, body, path)
     tcol = next((header.index(c) for c in TIME_COLS if c in header), None)
     check_frames(table[:, cols[0]], path)
     rate = resolve_fps(fps, None if tcol is None else table[:, tcol], path)
     pos_file, rot_deg, joints_deg = table[:, cols[1:4]], table[:, cols[4:7]], table[:, cols[7:]]
     if check_unit_heuristics:
         check_units(pos_file, joints_deg, root_pos_scale, path)
+        check_root_units(pos_file, rot_deg, root_pos_scale, path, ROOT_POS_COLS, ROOT_ROT_COLS)
+    check_root_spikes(pos_file * root_pos_scale, rot_deg, rate, path, ROOT_POS_COLS, ROOT_ROT_COLS)
     joints, n_clipped = clip_to_limits(np.radians(joints_deg), idx.joint_names, idx.ctrl_low, idx.ctrl_high,
                                        limit_margin_deg, path)
     pos, quat = pos_file * root_pos_scale, euler_xyz_to_quat(np.radians(rot_deg))
