@@ -2,17 +2,14 @@
 
 from __future__ import annotations
 
-import glob
 import os
-import re
 from pathlib import Path
 
 import torch
 from rsl_rl.runners import OnPolicyRunner
 
+from standup.checkpoint import CKPT_RE, atomic_save, latest_checkpoint, load_checkpoint  # noqa: F401 (re-exported)
 from standup.config import AgentCfg
-
-CKPT_RE = re.compile(r"model_(\d+)\.pt$")
 
 
 def rsl_rl_cfg(agent: AgentCfg, logger: str = "tensorboard", wandb_project: str = "standup", run_name: str = "") -> dict:
@@ -63,6 +60,29 @@ def dist_info() -> tuple[int, int, int]:
     return int(os.getenv("RANK", "0")), int(os.getenv("LOCAL_RANK", "0")), int(os.getenv("WORLD_SIZE", "1"))
 
 
+class NonFiniteTrainingError(RuntimeError):
+    """A PPO update gave a NaN/inf loss or policy std: training cannot go on from there."""
+
+
+class FiniteGuard:
+    """Checks each iteration's losses and the policy's action std (one host sync per iteration)."""
+
+    def __init__(self, first_iteration: int, last_finite: int | None = None):
+        self.iteration, self.last_finite = first_iteration, last_finite
+
+    def check(self, loss_dict: dict, action_std: torch.Tensor) -> None:
+        bad = [k for k, v in loss_dict.items() if v is not None and not torch.isfinite(torch.as_tensor(v)).all()]
+        if not bool(torch.isfinite(action_std).all()):
+            bad.append("policy std")
+        if bad:
+            last = "none" if self.last_finite is None else self.last_finite
+            raise NonFiniteTrainingError(
+                f"training stopped at iteration {self.iteration}: non-finite {', '.join(bad)} "
+                f"({', '.join(f'{k}={v}' for k, v in loss_dict.items())}); the last finite iteration was {last} "
+                "(resume= continues from the newest checkpoint; lower the learning rate or check the rewards)")
+        self.last_finite, self.iteration = self.iteration, self.iteration + 1
+
+
 class StandUpRunner(OnPolicyRunner):
     """OnPolicyRunner whose checkpoints are written atomically and carry the env's curriculum state.
 
@@ -87,6 +107,23 @@ class StandUpRunner(OnPolicyRunner):
         if cuda:
             torch.cuda.set_device(local_rank)
 
+    def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False) -> None:
+        """rsl_rl's loop; every PPO update's losses and the policy std are checked for NaN/inf."""
+        start = self.current_learning_iteration
+        guard = FiniteGuard(start, start - 1 if start > 0 else None)
+        update = self.alg.update
+
+        def checked_update():
+            losses = update()
+            guard.check(losses, self.alg.get_policy().output_std)
+            return losses
+
+        self.alg.update = checked_update
+        try:
+            super().learn(num_learning_iterations, init_at_random_ep_len)
+        finally:
+            del self.alg.update  # back to the class's method
+
     def save(self, path: str, infos: dict | None = None) -> None:
         infos = dict(infos or {})
         if hasattr(self.env, "state_dict"):
@@ -97,12 +134,22 @@ class StandUpRunner(OnPolicyRunner):
         atomic_save(saved, path)
         self.logger.save_model(path, self.current_learning_iteration)
 
+    def load(self, path: str, load_cfg: dict | None = None, strict: bool = True, map_location: str | None = None):
+        """rsl_rl's ``load`` reading the file weights-only (see :func:`standup.checkpoint.load_checkpoint`)."""
+        return self.load_dict(load_checkpoint(path, map_location=map_location), load_cfg, strict)
+
+    def load_dict(self, saved: dict, load_cfg: dict | None = None, strict: bool = True):
+        if self.alg.load(saved, load_cfg, strict):
+            self.current_learning_iteration = saved["iter"]
+        return saved.get("infos")
+
     def resume(self, path: str) -> None:
         """Continue a run: weights, optimiser, normaliser, iteration counter and curriculum progress."""
-        if "optimizer_state_dict" not in torch.load(path, map_location="cpu", weights_only=False):
+        saved = load_checkpoint(path, map_location=getattr(self, "device", "cpu"))
+        if "optimizer_state_dict" not in saved:
             raise ValueError(f"{path} holds weights only (a shipped policy, see tools/ship_policy.py): it cannot be "
                              "resumed; fine-tune from it with init_checkpoint=<it> instead")
-        infos = self.load(path, map_location=self.device) or {}
+        infos = self.load_dict(saved) or {}
         self.current_learning_iteration += 1  # the saved iteration was completed
         if hasattr(self.env, "load_state_dict") and "env_state" in infos:
             self.env.load_state_dict(infos["env_state"])
@@ -110,31 +157,17 @@ class StandUpRunner(OnPolicyRunner):
     def init_from(self, path: str) -> None:
         """Fine-tuning start: actor, critic and observation normalisers; fresh optimiser and counter."""
         self.load(path, load_cfg={"actor": True, "critic": True, "optimizer": False, "iteration": False},
-                  map_location=self.device)
+                  map_location=getattr(self, "device", "cpu"))
 
 
 def strip_checkpoint(src: str | Path, dst: str | Path) -> dict:
     """Write ``src`` without its optimiser state (about a third of the size): actor, critic, their
     observation normalisers, the iteration and the env state stay, enough to play it or to fine-tune
     from it (``init_checkpoint=``), not to resume it. Returns the saved dict."""
-    saved = torch.load(str(src), map_location="cpu", weights_only=False)
+    saved = load_checkpoint(src)
     missing = {"actor_state_dict", "critic_state_dict", "iter"} - set(saved)
     if missing:
         raise ValueError(f"{src} is not an rsl_rl checkpoint (missing {sorted(missing)})")
     slim = {k: v for k, v in saved.items() if k != "optimizer_state_dict"}
     atomic_save(slim, dst)
     return slim
-
-
-def atomic_save(obj, path: str | Path) -> None:
-    """torch.save through a temporary file: a killed process never leaves a half-written checkpoint."""
-    tmp = f"{path}.tmp{os.getpid()}"
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
-
-
-def latest_checkpoint(run_dir: str | Path) -> Path:
-    files = [f for f in glob.glob(os.path.join(str(run_dir), "model_*.pt")) if CKPT_RE.search(f)]
-    if not files:
-        raise FileNotFoundError(f"no checkpoint model_<iter>.pt in {run_dir}")
-    return Path(max(files, key=lambda f: int(CKPT_RE.search(f).group(1))))

@@ -13,7 +13,7 @@ from omegaconf import OmegaConf
 
 from standup.paths import POLICIES
 from standup.sim import floor as floor_presets
-from standup.training import latest_checkpoint
+from standup.checkpoint import latest_checkpoint, load_checkpoint
 
 DEFAULT_POLICY = POLICIES / "g1_soft_default.pt"
 
@@ -81,11 +81,12 @@ def set_reset_noise(task, noise_q: float, noise_qd: float, start_frames: int, fi
     task.env.curriculum = {}
 
 
-def load_policy(env, task, ckpt: Path):
+def load_policy(env, task, saved: dict):
+    """The inference policy of a checkpoint dict (read weights-only by :func:`load_checkpoint`)."""
     from standup.training import StandUpRunner, rsl_rl_cfg
 
     runner = StandUpRunner(env, rsl_rl_cfg(task.agent), log_dir=None, device=str(env.device))
-    runner.load(str(ckpt), load_cfg={"actor": True}, map_location=str(env.device))  # weights-only files too
+    runner.load_dict(saved, load_cfg={"actor": True})  # shipped (optimiser-free) files too
     return runner.get_inference_policy(device=str(env.device))
 
 
@@ -157,6 +158,7 @@ def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", nois
         ckpt, cfg_path = Path("reference_pd"), None
     else:
         ckpt, cfg_path = checkpoint_and_config(checkpoint)
+    saved = None if cfg_path is None else load_checkpoint(ckpt)  # weights only, before any work
     task = build_task(cfg_path, overrides, task_name=task)
     if noise == "none":
         q, qd, frames = 0.0, 0.0, 1
@@ -177,7 +179,7 @@ def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", nois
     out = Path(out or Path("logs") / "play" / f"{ckpt.stem}_{task.env.floor.name}_{time.strftime('%Y%m%d_%H%M%S')}")
     torch.manual_seed(int(seed))
     env = StandUpEnv(task.env, num_envs=int(num_envs), device=device)
-    policy = zero_policy if cfg_path is None else load_policy(env, task, ckpt)
+    policy = zero_policy if saved is None else load_policy(env, task, saved)
     if stochastic:  # actions sampled as in training (mean + exploration noise), not the mean action
         mean_policy = policy
         policy = lambda obs: mean_policy(obs, stochastic_output=True)

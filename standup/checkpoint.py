@@ -1,0 +1,93 @@
+"""Checkpoint files: weights-only loading, atomic writes, and finding the newest readable one.
+
+Every checkpoint is read with ``torch.load(weights_only=True)``: tensors and plain containers only,
+so a file cannot run code when it is loaded. A file that needs more is refused, not executed.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import pickle
+import re
+from pathlib import Path
+
+import torch
+
+CKPT_RE = re.compile(r"model_(\d+)\.pt$")
+
+
+class CheckpointError(ValueError):
+    """A checkpoint cannot be used; the message names the file and why."""
+
+
+class NotWeightsOnlyError(CheckpointError):
+    """The file holds Python objects beyond tensors and plain containers (loading them could run code)."""
+
+
+class UnreadableCheckpointError(CheckpointError):
+    """The file is truncated, damaged or not a torch file."""
+
+
+def load_checkpoint(path: str | Path, map_location: str | None = "cpu") -> dict:
+    """The dict saved in ``path``, loaded weights-only; never unpickles arbitrary objects."""
+    try:
+        saved = torch.load(str(path), map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError:
+        raise NotWeightsOnlyError(
+            f"{path} is not a weights-only checkpoint: it holds Python objects beyond tensors and plain containers, "
+            "and loading those could run code; refusing to load it (re-save it with the tensors only, as "
+            "tools/ship_policy.py writes)") from None
+    except FileNotFoundError:
+        raise
+    except Exception as e:  # noqa: BLE001 - torch raises RuntimeError, EOFError, ... for a damaged file
+        raise UnreadableCheckpointError(f"{path} is not a readable checkpoint (truncated or damaged: "
+                                        f"{type(e).__name__})") from None
+    if not isinstance(saved, dict):
+        raise CheckpointError(f"{path} is not an rsl_rl checkpoint (a {type(saved).__name__}, not a dict)")
+    return saved
+
+
+def atomic_save(obj, path: str | Path) -> None:
+    """torch.save through a temporary file: a killed process never leaves a half-written checkpoint."""
+    tmp = f"{path}.tmp{os.getpid()}"
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def checkpoints(run_dir: str | Path) -> list[Path]:
+    """The run's ``model_<iter>.pt`` files, newest iteration first."""
+    files = [f for f in glob.glob(os.path.join(str(run_dir), "model_*.pt")) if CKPT_RE.search(f)]
+    return [Path(f) for f in sorted(files, key=lambda f: -int(CKPT_RE.search(f).group(1)))]
+
+
+def latest_checkpoint(run_dir: str | Path) -> Path:
+    files = checkpoints(run_dir)
+    if not files:
+        raise FileNotFoundError(f"no checkpoint model_<iter>.pt in {run_dir}")
+    return files[0]
+
+
+def latest_readable_checkpoint(run_dir: str | Path) -> Path:
+    """The newest checkpoint that loads; truncated newer ones are skipped with a printed note.
+    A file that is not weights-only is refused, never skipped past."""
+    skipped = []
+    for path in checkpoints(run_dir):
+        try:
+            load_checkpoint(path)
+        except UnreadableCheckpointError as e:
+            print(f"[standup] skipping {path}: {e}", flush=True)
+            skipped.append(path.name)
+            continue
+        return path
+    raise FileNotFoundError(f"no readable checkpoint model_<iter>.pt in {run_dir}"
+                            + (f" (unreadable: {', '.join(skipped)})" if skipped else ""))
+
+
+def remove_stale_temporaries(run_dir: str | Path) -> list[Path]:
+    """Delete ``model_<iter>.pt.tmp<pid>`` left by a write that was killed; returns what was removed."""
+    stale = [Path(f) for f in glob.glob(os.path.join(str(run_dir), "model_*.pt.tmp*"))]
+    for f in stale:
+        f.unlink()
+        print(f"[standup] removed {f} (a checkpoint write that was killed)", flush=True)
+    return stale
