@@ -19,6 +19,7 @@ from standup.managers import CurriculumManager, EventManager, ObservationManager
 from standup.motion import load_motion
 from standup.sim.scene import RobotIndex, build_model
 from standup.sim.warp_sim import WarpSim
+from standup.validate import validate_env
 
 
 def phase_gates(phase: torch.Tensor, start: float, span: float, track_drop: float) -> dict[str, torch.Tensor]:
@@ -29,10 +30,8 @@ def phase_gates(phase: torch.Tensor, start: float, span: float, track_drop: floa
 
 class StandUpEnv(VecEnv):
     def __init__(self, cfg: EnvCfg, num_envs: int, device: str | None = "auto"):
+        validate_env(cfg)
         self.cfg = cfg
-        rs = cfg.reward_scale
-        if rs is not None and not (isinstance(rs, (int, float)) and math.isfinite(rs) and rs > 0):
-            raise ValueError(f"env.reward_scale must be a positive number or null (= the policy dt), got {rs!r}")
         self.mj_model = build_model(cfg.floor)
         self.robot = RobotIndex.from_model(self.mj_model)
         self.sim = WarpSim(

@@ -1,0 +1,88 @@
+"""Numeric sanity of a built config, checked before any world is stepped; errors name the key.
+
+A NaN weight, a zero contact buffer or more minibatches than samples do not crash: they train a
+policy on wrong physics or on NaN losses, and exit 0. These checks turn them into errors.
+"""
+
+from __future__ import annotations
+
+import math
+from numbers import Real
+
+# The G1 makes <= 28 contacts (standing; lying <= 20; standup.config.SimCfg): fewer slots drop contacts.
+MIN_NCONMAX = 32
+MIN_NJMAX = 4 * MIN_NCONMAX  # a pyramidal condim-3 contact takes 4 constraint rows
+
+
+class ConfigValueError(ValueError):
+    """A config value is out of range; the message names its key."""
+
+
+def _numbers(value, key: str):
+    """(key, number) for every number in a (nested) dict / list / scalar."""
+    if isinstance(value, bool):
+        return
+    if isinstance(value, Real):
+        yield key, value
+    elif isinstance(value, dict):
+        for k, v in value.items():
+            yield from _numbers(v, f"{key}.{k}")
+    elif isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            yield from _numbers(v, f"{key}[{i}]")
+
+
+def check_finite(value, key: str) -> None:
+    for k, v in _numbers(value, key):
+        if not math.isfinite(v):
+            raise ConfigValueError(f"{k} = {v}: must be a finite number")
+
+
+def check_at_least(value, minimum, key: str, why: str) -> None:
+    if value < minimum:
+        raise ConfigValueError(f"{key} = {value}: must be >= {minimum} ({why})")
+
+
+def validate_env(env, prefix: str = "env") -> None:
+    """EnvCfg: floor contact numbers, action scale, reward scale, every term's weight and numeric params,
+    and contact buffers large enough for the robot."""
+    for name in ("solref", "solimp", "friction"):
+        check_finite(list(getattr(env.floor, name)), f"{prefix}.floor.{name}")
+    check_finite(env.action_scale, f"{prefix}.action_scale")
+    rs = env.reward_scale
+    if rs is not None and not (isinstance(rs, Real) and math.isfinite(rs) and rs > 0):
+        raise ConfigValueError(f"{prefix}.reward_scale must be a positive number or null (= the policy dt), got {rs!r}")
+    for group, terms in (("rewards", env.rewards), ("terminations", env.terminations), ("events", env.events),
+                         ("curriculum", env.curriculum)):
+        for name, term in terms.items():
+            check_finite(dict(term.params), f"{prefix}.{group}.{name}.params")
+            if group == "rewards":
+                check_finite(term.weight, f"{prefix}.rewards.{name}.weight")
+    for group, obs in env.observations.items():
+        for name, term in obs.terms.items():
+            check_finite(dict(term.params), f"{prefix}.observations.{group}.terms.{name}.params")
+    check_at_least(env.sim.nconmax, MIN_NCONMAX, f"{prefix}.sim.nconmax", "the G1 makes up to 28 contacts per world")
+    check_at_least(env.sim.njmax, MIN_NJMAX, f"{prefix}.sim.njmax", f"4 constraint rows per contact, {MIN_NCONMAX} "
+                   "contacts")
+
+
+def validate_agent(agent, prefix: str = "agent") -> None:
+    """AgentCfg: positive intervals and counts; no more minibatches than samples per iteration."""
+    check_at_least(agent.num_envs, 1, f"{prefix}.num_envs", "worlds")
+    check_at_least(agent.save_interval, 1, f"{prefix}.save_interval", "iterations between checkpoints")
+    check_at_least(agent.num_steps_per_env, 1, f"{prefix}.num_steps_per_env", "steps per world per iteration")
+    check_at_least(agent.num_mini_batches, 1, f"{prefix}.num_mini_batches", "minibatches per epoch")
+    samples = agent.num_envs * agent.num_steps_per_env
+    if agent.num_mini_batches > samples:
+        raise ConfigValueError(f"{prefix}.num_mini_batches = {agent.num_mini_batches} exceeds the samples per iteration "
+                               f"({prefix}.num_envs x {prefix}.num_steps_per_env = {samples}): empty minibatches make "
+                               "every loss NaN")
+    for name in ("learning_rate", "gamma", "lam", "clip_param", "entropy_coef", "value_loss_coef", "max_grad_norm",
+                 "desired_kl", "init_noise_std"):
+        check_finite(getattr(agent, name), f"{prefix}.{name}")
+
+
+def validate(task) -> None:
+    """A TaskCfg, before an env or a runner is built from it."""
+    validate_env(task.env)
+    validate_agent(task.agent)
