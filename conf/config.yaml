@@ -11,14 +11,15 @@ device: auto             # auto | cpu | cuda | cuda:N
 seed: 1
 logger: tensorboard      # tensorboard | wandb (offline works: WANDB_MODE=offline) | jsonl
 wandb_project: standup
-resume: null             # a run folder: continue from its last checkpoint
-checkpoint_dir: null     # where checkpoints go (default: the Hydra run folder)
+resume: null             # a run folder: continue from its last (readable) checkpoint
+checkpoint_dir: null     # where checkpoints go (default: a new logs/<task>/<time>_seed<seed>_<random>); not another run's
 
 hydra:
-  run:
-    dir: logs/${task_name}/${now:%Y-%m-%d_%H-%M-%S}
+  output_subdir: null    # no .hydra/: the run's resolved config.yaml is its record (and resume= keeps the first one)
+  run:                   # the run's own folder (standup/run_dir.py): resume=, checkpoint_dir= or a new unique one
+    dir: ${standup_run_dir:${task_name},${seed},${checkpoint_dir},${resume}}
   sweep:
-    dir: logs/multirun/${now:%Y-%m-%d_%H-%M-%S}
+    dir: logs/multirun/${standup_stamp:}
     subdir: ${hydra.job.num}_${task_name}_seed${seed}
   job:
     chdir: false

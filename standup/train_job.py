@@ -8,16 +8,21 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from standup.checkpoint import latest_checkpoint, latest_readable_checkpoint, remove_stale_temporaries
 from standup.config import TaskCfg
 from standup.paths import POLICIES
-from standup.training import StandUpRunner, dist_info, latest_checkpoint, rsl_rl_cfg
+from standup.run_dir import RUN_CONFIG, choose_log_dir
+from standup.training import StandUpRunner, dist_info, rsl_rl_cfg
+from standup.validate import validate
+
+TASK_KEYS = ("task_name", "env", "agent", "init_checkpoint")
 
 
 def to_task(cfg: DictConfig) -> TaskCfg:
     """Validate the composed config against the TaskCfg schema and return dataclass objects."""
     schema = OmegaConf.structured(TaskCfg)
     resolved = OmegaConf.to_container(cfg, resolve=True)
-    merged = OmegaConf.merge(schema, {k: resolved[k] for k in ("task_name", "env", "agent", "init_checkpoint")})
+    merged = OmegaConf.merge(schema, {k: resolved[k] for k in TASK_KEYS})
     return OmegaConf.to_object(merged)
 
 
@@ -43,13 +48,35 @@ def resolve_init_checkpoint(value, motion: str) -> str | None:
     return str(path)
 
 
+def load_run_config(path: Path) -> DictConfig:
+    """A run's saved config.yaml; a damaged (e.g. truncated) one is named, not a KeyError later."""
+    if not path.exists():
+        raise FileNotFoundError(f"cannot resume {path.parent}: no {RUN_CONFIG} there")
+    try:
+        base = OmegaConf.load(path)
+    except Exception as e:  # noqa: BLE001 - yaml's scanner/parser errors
+        raise ValueError(f"{path} is damaged (not valid YAML: {type(e).__name__}); restore it to resume the run") from None
+    missing = [k for k in (*TASK_KEYS, "seed", "checkpoint_dir") if not isinstance(base, DictConfig) or k not in base]
+    if missing:
+        raise ValueError(f"{path} is damaged (truncated?): it lacks {missing}; restore it (a copy of the same task's "
+                         "config) to resume the run")
+    return base
+
+
+def hydra_context() -> tuple[list[str], str | None]:
+    """(command-line overrides, Hydra's run folder), or ([], None) when called from Python without Hydra."""
+    from hydra.core.hydra_config import HydraConfig
+
+    if not HydraConfig.initialized():
+        return [], None
+    hc = HydraConfig.get()
+    return list(hc.overrides.task), hc.runtime.output_dir
+
+
 def resumed_config(cfg: DictConfig, run_dir: Path, overrides: list[str]) -> DictConfig:
     """The config a run was started with (its saved config.yaml) plus this invocation's overrides,
     so ``resume=<run>`` continues the same task even if ``task=`` is not repeated."""
-    saved = run_dir / "config.yaml"
-    if not saved.exists():
-        raise FileNotFoundError(f"cannot resume {run_dir}: no config.yaml there")
-    base = OmegaConf.load(saved)
+    base = load_run_config(run_dir / RUN_CONFIG)
     extra = [o for o in overrides if not o.lstrip("+~").startswith(("resume=", "task=", "hydra."))]
     for o in overrides:
         if o.startswith("task=") and o != f"task={base.task_name}":
@@ -60,29 +87,29 @@ def resumed_config(cfg: DictConfig, run_dir: Path, overrides: list[str]) -> Dict
 
 
 def run(cfg: DictConfig) -> Path:
-    from hydra.core.hydra_config import HydraConfig
-
+    """Train from a composed config (tools/train.py) or one built with OmegaConf (a notebook: no Hydra)."""
     from standup.envs.standup_env import StandUpEnv
 
+    overrides, hydra_dir = hydra_context()
     if cfg.get("resume"):
-        cfg = resumed_config(cfg, Path(cfg.resume), list(HydraConfig.get().overrides.task))
+        cfg = resumed_config(cfg, Path(cfg.resume), overrides)
     task = to_task(cfg)
+    validate(task)
     agent = task.agent
     rank, local_rank, world = dist_info()
-    device = cfg.device
+    device = cfg.get("device", "auto")
     if world > 1 and device in ("auto", "cuda"):
         from standup.sim.warp_sim import resolve_device
 
         device = f"cuda:{local_rank}" if resolve_device("auto").startswith("cuda") else "cpu"
-    resume = cfg.get("resume")
-    if resume:
-        log_dir = Path(resume)
-        ckpt = latest_checkpoint(log_dir)
-    else:
-        log_dir = Path(cfg.get("checkpoint_dir") or HydraConfig.get().runtime.output_dir)
-        ckpt = None
-    torch.manual_seed(int(cfg.seed) + rank)  # each rank explores differently
     writer = rank == 0
+    log_dir = choose_log_dir(cfg, hydra_dir, check=writer)
+    ckpt = None
+    if cfg.get("resume"):
+        if writer:
+            remove_stale_temporaries(log_dir)
+        ckpt = latest_readable_checkpoint(log_dir)
+    torch.manual_seed(int(cfg.get("seed", 1)) + rank)  # each rank explores differently
     if writer:
         log_dir.mkdir(parents=True, exist_ok=True)
     else:
@@ -96,9 +123,10 @@ def run(cfg: DictConfig) -> Path:
           f"episode={env.max_episode_length} steps of {env.dt * 1000:.0f} ms", flush=True)
     print(env.observation_manager.describe(), flush=True)
 
-    train_cfg = rsl_rl_cfg(agent, logger=cfg.logger, wandb_project=cfg.wandb_project, run_name=task.task_name)
+    train_cfg = rsl_rl_cfg(agent, logger=cfg.get("logger", "tensorboard"),
+                           wandb_project=cfg.get("wandb_project", "standup"), run_name=task.task_name)
     if writer:
-        OmegaConf.save(cfg, log_dir / "config.yaml", resolve=True)  # the resolved config beside the checkpoints
+        OmegaConf.save(cfg, log_dir / RUN_CONFIG, resolve=True)  # the resolved config beside the checkpoints
     env.stagger_episodes()
     runner = StandUpRunner(env, train_cfg, log_dir=str(log_dir) if writer else None, device=str(env.device))
     if ckpt is not None:

@@ -25,6 +25,13 @@ def sh(*args):
     subprocess.run([sys.executable, *args], cwd=ROOT, check=True)
 
 
+def run_args(run: Path, *args: str) -> list[str]:
+    """Start a run in ``run``, or continue (or finish) the one a previous quickstart left there."""
+    if (run / "config.yaml").exists() and any(run.glob("model_*.pt")):
+        return [f"resume={run}"]
+    return [*args, f"checkpoint_dir={run}"]
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--cpu", action="store_true", help="replay the shipped policy even if a GPU is present")
@@ -37,8 +44,8 @@ def main(argv=None):
     out = Path(a.out)
     if gpu:
         hard, soft = out / "g1_hard", out / "g1_soft"
-        sh("tools/train.py", "task=g1_hard", f"checkpoint_dir={hard}")
-        sh("tools/train.py", "task=g1_soft", f"checkpoint_dir={soft}", f"init_checkpoint={hard}")
+        sh("tools/train.py", *run_args(hard, "task=g1_hard"))
+        sh("tools/train.py", *run_args(soft, "task=g1_soft", f"init_checkpoint={hard}"))
         sh("tools/play.py", f"checkpoint={soft}", f"out={out / 'play_soft'}")
     else:
         from standup.eval.play_job import DEFAULT_POLICY

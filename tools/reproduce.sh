@@ -62,8 +62,10 @@ train() {  # train <dir> <args...>: start, resume if the folder holds checkpoint
   if [ -n "$last" ] && [ -n "$want" ] && [ "$last" -ge $(( want - 1 )) ]; then
     echo "[reproduce] $dir: finished, skipped"; return
   fi
-  if [ -n "$last" ]; then run "$dir" python tools/train.py resume="$dir" ${TRAIN_ARGS:-}
-  else run "$dir" python tools/train.py checkpoint_dir="$dir" "$@" ${TRAIN_ARGS:-}; fi
+  if [ -n "$last" ]; then run "$dir" python tools/train.py resume="$dir" ${TRAIN_ARGS:-}; return; fi
+  # killed before its first checkpoint: start again (train.py refuses a folder holding another run's config)
+  if [ -f "$dir/config.yaml" ]; then mv "$dir/config.yaml" "$dir/config.unfinished.yaml"; fi
+  run "$dir" python tools/train.py checkpoint_dir="$dir" "$@" ${TRAIN_ARGS:-}
 }
 play() {  # play <out> <args...>: evaluate once (skipped if its metrics.json exists)
   local out=$1; shift

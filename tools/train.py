@@ -18,8 +18,10 @@ import hydra  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 
 import tasks  # noqa: E402
+from standup.run_dir import register_resolvers  # noqa: E402
 
 tasks.register_configs()
+register_resolvers()
 
 
 @hydra.main(config_path="../conf", config_name="config", version_base="1.3")
