@@ -44,6 +44,15 @@ def summary(info: dict) -> str:
     ])
 
 
+def check_output_path(src: Path, out: Path) -> str | None:
+    """Why ``out`` cannot be written (None if it can): it must be an .npz and not the input itself."""
+    if out.suffix.lower() != ".npz":
+        return f"the output {out} must end in .npz (a motion .npz; the input {src} is not overwritten)"
+    if out.resolve() == src.resolve():
+        return f"the output {out} is the input {src}: give another file name"
+    return None
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("csv", type=Path)
@@ -54,6 +63,10 @@ def main(argv=None) -> int:
     ap.add_argument("--slow", type=float, nargs=3, metavar=("START", "END", "FACTOR"), default=None,
                     help="play [START, END] s FACTOR times slower (after the height correction)")
     args = ap.parse_args(argv)
+    bad_out = check_output_path(args.csv, args.out)
+    if bad_out:
+        print(f"error: {bad_out}", file=sys.stderr)
+        return 2
     model = default_model()
     try:
         motion, info = read_bones_csv(args.csv, model, fps=args.fps, height=args.height,
