@@ -65,3 +65,52 @@ def test_bad_names_fail_clearly():
         resolve_init_checkpoint("auto", "/data/clip.csv")
     with pytest.raises(FileNotFoundError):
         resolve_init_checkpoint("/no/such/model.pt", "default")
+
+
+@pytest.mark.parametrize("override, key", [
+    ("env.floor.solref=[nan,1]", "env.floor.solref[0]"),
+    ("env.floor.solimp=[0.9,0.95,0.001,nan,2]", "env.floor.solimp[3]"),
+    ("env.floor.friction=[inf,0.005,0.0001]", "env.floor.friction[0]"),
+    ("env.action_scale=nan", "env.action_scale"),
+    ("env.rewards.upright.weight=nan", "env.rewards.upright.weight"),
+    ("env.rewards.pose.params.scale=inf", "env.rewards.pose.params.scale"),
+    ("env.sim.nconmax=0", "env.sim.nconmax"),
+    ("env.sim.njmax=0", "env.sim.njmax"),
+    ("agent.save_interval=0", "agent.save_interval"),
+    ("agent.num_steps_per_env=0", "agent.num_steps_per_env"),
+    ("agent.num_mini_batches=49", "agent.num_mini_batches"),  # 2 worlds x 24 steps = 48 samples
+])
+def test_bad_numbers_are_refused_with_their_key(override, key):
+    from standup.validate import ConfigValueError, validate
+
+    task = to_task(compose("config", overrides=["agent.num_envs=2", override]))
+    with pytest.raises(ConfigValueError) as err:
+        validate(task)
+    assert str(err.value).startswith(key + " "), err.value
+    validate(to_task(compose("config", overrides=["agent.num_envs=2", "agent.num_mini_batches=48"])))  # the limit
+
+
+def test_the_env_refuses_bad_numbers_before_building_anything():
+    from standup.envs.standup_env import StandUpEnv
+    from standup.validate import ConfigValueError
+
+    task = to_task(compose("config", overrides=["env.sim.nconmax=0"]))
+    with pytest.raises(ConfigValueError, match="env.sim.nconmax = 0"):
+        StandUpEnv(task.env, num_envs=1, device="cpu")
+
+
+def test_hydra_runs_in_the_run_folder_itself(tmp_path):
+    """checkpoint_dir= / resume= are Hydra's run folder (no extra empty folder under logs/); a new run's
+    folder is unique even for two runs started in the same second."""
+    from standup.run_dir import register_resolvers
+
+    register_resolvers()
+
+    def run_dir(*overrides):
+        return compose("config", overrides=list(overrides), return_hydra_config=True).hydra.run.dir
+
+    assert run_dir(f"checkpoint_dir={tmp_path / 'a'}") == str(tmp_path / "a")
+    assert run_dir(f"resume={tmp_path / 'b'}") == str(tmp_path / "b")
+    first, second = run_dir("seed=7"), run_dir("seed=7")
+    assert first != second and first.startswith("logs/g1_hard/") and first.endswith("_seed7")
+    assert compose("config", return_hydra_config=True).hydra.output_subdir is None

@@ -1,6 +1,7 @@
 """Small tools: the jsonl log writer, tools/run_summary.py, tools/ship_policy.py."""
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -107,3 +108,19 @@ def test_a_shipped_policy_cannot_be_resumed_and_says_why(tmp_path):
     strip_checkpoint(tmp_path / "a.pt", tmp_path / "b.pt")
     with pytest.raises(ValueError, match="weights only.*init_checkpoint"):
         StandUpRunner.resume(object.__new__(StandUpRunner), str(tmp_path / "b.pt"))
+
+
+def test_convert_motion_never_overwrites_its_input(tmp_path):
+    clip = tmp_path / "a.csv"
+    shutil.copyfile(ROOT / "motions" / "default_standup.csv", clip)
+    before = clip.read_bytes()
+    for out in (clip, tmp_path / "." / "a.csv"):  # the same file, spelled twice
+        p = tool("tools/convert_motion.py", str(clip), str(out))
+        assert p.returncode == 2 and "must end in .npz" in p.stderr, p.stderr
+    link = tmp_path / "a.npz"
+    link.symlink_to(clip)  # an .npz name that resolves to the input
+    p = tool("tools/convert_motion.py", str(clip), str(link))
+    assert p.returncode == 2 and "is the input" in p.stderr, p.stderr
+    p = tool("tools/convert_motion.py", str(clip), str(tmp_path / "b.txt"))
+    assert p.returncode == 2 and "must end in .npz" in p.stderr and not (tmp_path / "b.txt").exists()
+    assert clip.read_bytes() == before
