@@ -11,11 +11,9 @@ import torch
 from omegaconf import OmegaConf
 from tensordict import TensorDict
 
-from standup.checkpoint import (NotWeightsOnlyError, atomic_save, latest_readable_checkpoint, load_checkpoint,
-                                remove_stale_temporaries)
 from standup.config import AgentCfg
 from standup.paths import POLICIES
-from standup.training import NonFiniteTrainingError, StandUpRunner, rsl_rl_cfg, strip_checkpoint
+from standup.training import StandUpRunner, atomic_save, rsl_rl_cfg, strip_checkpoint
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -42,7 +40,7 @@ def crafted(tmp_path):
 
 
 def expect_refused(path: Path, marker: Path, call):
-    with pytest.raises(NotWeightsOnlyError) as err:
+    with pytest.raises(ValueError) as err:  # standup.checkpoint.NotWeightsOnlyError
         call()
     assert str(path) in str(err.value) and "not a weights-only checkpoint" in str(err.value)
     assert not marker.exists(), "the checkpoint's code ran"
@@ -73,6 +71,8 @@ def test_play_runs_no_code_from_a_checkpoint(crafted, tmp_path):
 
 
 def test_shipped_policies_load_weights_only():
+    from standup.checkpoint import load_checkpoint
+
     shipped = sorted(POLICIES.glob("*.pt"))
     assert len(shipped) >= 5
     for p in shipped:
@@ -84,6 +84,8 @@ def test_shipped_policies_load_weights_only():
 
 
 def test_resume_skips_a_truncated_newest_checkpoint_and_names_it(tmp_path, capsys):
+    from standup.checkpoint import latest_readable_checkpoint
+
     w = {"actor_state_dict": {"w": torch.randn(64, 64)}, "critic_state_dict": {}, "iter": 1, "infos": {}}
     atomic_save(w, tmp_path / "model_1.pt")
     atomic_save(dict(w, iter=2), tmp_path / "model_2.pt")
@@ -94,6 +96,8 @@ def test_resume_skips_a_truncated_newest_checkpoint_and_names_it(tmp_path, capsy
 
 
 def test_resume_removes_stale_temporary_checkpoints(tmp_path):
+    from standup.checkpoint import remove_stale_temporaries
+
     (tmp_path / "model_5.pt.tmp4242").write_bytes(b"half a checkpoint")
     (tmp_path / "model_5.pt").write_bytes(b"keep")
     assert remove_stale_temporaries(tmp_path) == [tmp_path / "model_5.pt.tmp4242"]
@@ -128,17 +132,17 @@ def notebook_config(**top):
     cfg = OmegaConf.create(OmegaConf.to_container(OmegaConf.structured(tasks.make_task("g1_hard"))))
     return OmegaConf.merge(cfg, {"agent": {"num_envs": 2, "num_steps_per_env": 4, "max_iterations": 2,
                                            "save_interval": 1},
-                                 "motion": "default", "device": "cpu", "logger": "jsonl", "seed": 1, "resume": None,
+                                 "motion": "default", "device": "cpu", "logger": "jsonl", "wandb_project": "standup", "seed": 1,
+                                 "resume": None,
                                  "checkpoint_dir": None, **top})
 
 
 def test_bad_minibatch_count_is_refused_before_training(tmp_path):
     from standup.train_job import run
-    from standup.validate import ConfigValueError
 
     cfg = notebook_config(checkpoint_dir=str(tmp_path / "run"))
     cfg.agent.num_mini_batches = 9  # 2 worlds x 4 steps = 8 samples: every loss would be NaN
-    with pytest.raises(ConfigValueError, match="agent.num_mini_batches = 9 exceeds the samples per iteration"):
+    with pytest.raises(ValueError, match="agent.num_mini_batches = 9 exceeds the samples per iteration"):
         run(cfg)
     assert not (tmp_path / "run").exists()
 
@@ -167,7 +171,7 @@ class ExplodingEnv:
 def test_nan_losses_stop_training_naming_the_iteration():
     agent = AgentCfg(num_envs=4, num_steps_per_env=4, hidden_dims=[8], num_mini_batches=2)
     runner = StandUpRunner(ExplodingEnv(), rsl_rl_cfg(agent, logger="jsonl"), log_dir=None, device="cpu")
-    with pytest.raises(NonFiniteTrainingError) as err:
+    with pytest.raises(RuntimeError) as err:  # standup.training.NonFiniteTrainingError
         runner.learn(num_learning_iterations=5)
     msg = str(err.value)
     assert "training stopped at iteration 1: non-finite value" in msg, msg
@@ -194,4 +198,4 @@ def test_notebook_run_gets_its_own_folder_and_resumes_after_a_damaged_checkpoint
     out = capsys.readouterr().out
     assert f"skipping {ck}" in out and f"resumed {log_dir / 'model_0.pt'} at iteration 1" in out, out[-2000:]
     assert not list(log_dir.glob("*.tmp*"))
-    assert load_checkpoint(ck)["iter"] == 1  # iteration 1 trained again and saved whole
+    assert torch.load(ck, weights_only=True)["iter"] == 1  # iteration 1 trained again and saved whole
