@@ -1,6 +1,7 @@
 """Small tools: the jsonl log writer, tools/run_summary.py, tools/ship_policy.py."""
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -134,3 +135,19 @@ def test_side_by_side_parses_train_py_closing_line():
     assert runs[0].folder == Path("/tmp/mine") and runs[0].overrides == ["task=g1_hard", "checkpoint_dir=/tmp/mine"]
     assert runs[0].name == "0_task-g1_hard_checkpoint_dir-tmp-mine"
     assert runs[1].folder == Path("/o/1_task-g1_soft") and runs[1].overrides[-1] == "checkpoint_dir=/o/1_task-g1_soft"
+
+
+def test_convert_motion_never_overwrites_its_input(tmp_path):
+    clip = tmp_path / "a.csv"
+    shutil.copyfile(ROOT / "motions" / "default_standup.csv", clip)
+    before = clip.read_bytes()
+    for out in (clip, tmp_path / "." / "a.csv"):  # the same file, spelled twice
+        p = tool("tools/convert_motion.py", str(clip), str(out))
+        assert p.returncode == 2 and "must end in .npz" in p.stderr, p.stderr
+    link = tmp_path / "a.npz"
+    link.symlink_to(clip)  # an .npz name that resolves to the input
+    p = tool("tools/convert_motion.py", str(clip), str(link))
+    assert p.returncode == 2 and "is the input" in p.stderr, p.stderr
+    p = tool("tools/convert_motion.py", str(clip), str(tmp_path / "b.txt"))
+    assert p.returncode == 2 and "must end in .npz" in p.stderr and not (tmp_path / "b.txt").exists()
+    assert clip.read_bytes() == before
