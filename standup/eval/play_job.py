@@ -11,6 +11,7 @@ from pathlib import Path
 import torch
 from omegaconf import OmegaConf
 
+from standup.eval.outputs import write_outputs
 from standup.paths import POLICIES
 from standup.sim import floor as floor_presets
 from standup.training import latest_checkpoint
@@ -40,7 +41,7 @@ def build_task(cfg_path: Path | None, overrides: dict, task_name: str = "g1_soft
     if unknown:
         raise KeyError(f"unknown play option(s) {unknown}; see python tools/play.py --help")
     if cfg_path is None:
-        import tasks
+        from standup import tasks
 
         cfg = OmegaConf.structured(tasks.make_task(task_name))
         cfg.env.motion, cfg.env.motion_height = "default", "ground"
@@ -89,7 +90,7 @@ def load_policy(env, task, ckpt: Path):
     return runner.get_inference_policy(device=str(env.device))
 
 
-def rollout(env, policy, label: str, progress_every: int = 100):
+def rollout(env, policy, label: str, progress_every: int = 100, steps: int | None = None):
     from standup.eval.record import Recorder
 
     env.auto_reset = False
@@ -101,45 +102,14 @@ def rollout(env, policy, label: str, progress_every: int = 100):
     rec.add_sim(env.sim, ref_qpos=env.ref_qpos, phase=env.phase)
     t0 = time.time()
     with torch.inference_mode():
-        for i in range(env.max_episode_length):
+        n = env.max_episode_length if steps is None else min(int(steps), env.max_episode_length)
+        for i in range(n):
             obs, _, _, extras = env.step(policy(obs))
             rec.add_sim(env.sim, ref_qpos=env.ref_qpos, phase=env.phase, terminated=extras["terminated"])
             if progress_every and (i + 1) % progress_every == 0:
                 print(f"[play] step {i + 1}/{env.max_episode_length} ({time.time() - t0:.1f} s)", flush=True)
     env.sim.check_overflow()
     return rec.finish()
-
-
-def write_outputs(env, r, out: Path, video: bool, snapshots: int, save_rollout: bool = True, plots: bool = True,
-                  actions: str = "deterministic"):
-    from standup.eval import metrics as M
-
-    out.mkdir(parents=True, exist_ok=True)
-    met = {**M.compute_metrics(r), "actions": actions}
-    M.write_metrics_json(met, out / "metrics.json")
-    written = [out / "metrics.json"]
-    if save_rollout:
-        written.append(r.save(out))
-    if plots:
-        try:
-            from standup.eval import plots as P
-        except ImportError as e:  # e.g. a GPU image without matplotlib: metrics still count
-            print(f"[play] no plots ({e}); re-plot later with: python tools/replot.py {out}", flush=True)
-        else:
-            written += P.plot_all(r, out)
-    if video or snapshots:
-        from standup.eval.render import RenderUnavailable, render_snapshots, render_video
-
-        q = r.qpos[:, 0]
-        try:
-            if snapshots:
-                times = [r.t[-1] * k / (snapshots - 1) for k in range(snapshots)]
-                written.append(render_snapshots(env.mj_model, q, times, out / "snapshots.png", dt=r.dt))
-            if video:
-                written.append(render_video(env.mj_model, q, out / "standup.mp4", dt=r.dt))
-        except RenderUnavailable as e:
-            print(f"[play] no video/snapshots: {e}", flush=True)
-    return met, written
 
 
 def zero_policy(obs):
@@ -149,7 +119,7 @@ def zero_policy(obs):
 
 def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", noise_q=None, noise_qd=None,
         video=True, snapshots=6, label=None, save_rollout=None, plots=True, seed=0, task="g1_soft",
-        stochastic=False, start_frame=0, **overrides) -> dict:
+        stochastic=False, start_frame=0, steps=None, **overrides) -> dict:
     from standup.envs.standup_env import StandUpEnv
 
     if isinstance(checkpoint, str) and checkpoint.lower() == "none":  # the reference through the PD actuators
@@ -184,10 +154,10 @@ def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", nois
     print(f"[play] {ckpt} task={task.task_name} floor={task.env.floor.name} motion={env.motion.source} "
           f"worlds={env.num_envs} noise_q={q} noise_qd={qd} actions={actions} start_frame={start_frame} "
           f"device={env.device}", flush=True)
-    r = rollout(env, policy, label)
+    r = rollout(env, policy, label, steps=steps)
     if save_rollout is None:  # a many-world rollout is large (T x N x 36 floats): keep only its metrics
         save_rollout = r.num_worlds <= 16
-    met, written = write_outputs(env, r, out, video=video, snapshots=snapshots, save_rollout=save_rollout, plots=plots,
+    met, written = write_outputs(env.mj_model, r, out, video=video, snapshots=snapshots, save_rollout=save_rollout, plots=plots,
                                  actions=actions)
     print(json.dumps({"metrics": met.get("metrics"), "summary": met.get("summary")}, indent=1, default=str))
     print("[play] wrote " + ", ".join(str(p) for p in written), flush=True)
