@@ -1,5 +1,6 @@
-"""Task configs: the paper's MDP written as term tables.
+"""Task configs (``standup.tasks``): the paper's MDP written as term tables.
 
+``make_task(name)`` returns a TaskCfg that builds without Hydra (motion "default").
 ``register_configs()`` puts every task into Hydra's ConfigStore (group ``task``), so that
 ``python tools/train.py task=g1_soft`` selects one and ``env.rewards.pose.weight=3`` reaches
 any term. Nothing happens on import.
@@ -7,9 +8,9 @@ any term. Nothing happens on import.
 
 from __future__ import annotations
 
-from tasks.ablation_track_only import ablation_track_only, ablation_track_only_soft
-from tasks.g1_hard import g1_hard
-from tasks.g1_soft import g1_soft
+from standup.tasks.ablation_track_only import ablation_track_only, ablation_track_only_soft
+from standup.tasks.g1_hard import g1_hard
+from standup.tasks.g1_soft import g1_soft
 
 TASKS = {
     "g1_hard": g1_hard,
@@ -34,4 +35,5 @@ def register_configs():
         # stored untyped so the task merges into the root beside motion/device/seed; the TaskCfg
         # schema is applied again (with type checks) when train/play build the task from it
         node = OmegaConf.to_container(OmegaConf.structured(make()))
+        node["env"]["motion"] = "${motion}"  # the top-level `motion=` (conf/config.yaml) picks the reference
         cs.store(group="task", name=name, node=node, package="_global_")

@@ -5,9 +5,9 @@ g1_soft settings, so the ablation compares like with like (paper, Table II).
 """
 
 from standup.config import TaskCfg
-from tasks import mdp_tables as t
-from tasks.g1_hard import g1_hard
-from tasks.g1_soft import g1_soft
+from standup.tasks import mdp_tables as t
+from standup.tasks.g1_hard import g1_hard
+from standup.tasks.g1_soft import g1_soft
 
 
 def ablation_track_only() -> TaskCfg:

@@ -2,12 +2,12 @@
 
 from standup.config import EnvCfg, TaskCfg
 from standup.sim import floor
-from tasks import mdp_tables as t
+from standup.tasks import mdp_tables as t
 
 
 def g1_hard() -> TaskCfg:
     env = EnvCfg(
-        motion="${motion}",
+        motion="default",  # Hydra: register_configs() makes it follow the top-level `motion`
         floor=floor.hard(),
         observations=t.observations(),
         rewards=t.full_reward(),

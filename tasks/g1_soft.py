@@ -6,8 +6,8 @@ reset-noise curriculum sigma_q 0.005 -> 0.030, sigma_qdot 0.005 -> 0.100 over tr
 
 from standup.config import TaskCfg
 from standup.sim import floor
-from tasks import mdp_tables as t
-from tasks.g1_hard import g1_hard
+from standup.tasks import mdp_tables as t
+from standup.tasks.g1_hard import g1_hard
 
 
 def g1_soft() -> TaskCfg:

@@ -7,7 +7,7 @@ from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
-import tasks
+from standup import tasks
 from standup.train_job import resolve_init_checkpoint, to_task
 
 CONF = str(Path(__file__).resolve().parent.parent / "conf")

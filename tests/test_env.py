@@ -5,7 +5,7 @@ import math
 import pytest
 import torch
 
-import tasks
+from standup import tasks
 from standup.envs.standup_env import StandUpEnv
 
 N = 3

@@ -63,7 +63,7 @@ def bench_raw(m, n, steps, device, frame_skip=8):
 
 def bench_env(task_name, n, steps, device, floor_name, motion="default"):
     """Policy and physics steps/s of StandUpEnv.step with random actions (all terms, resets)."""
-    import tasks
+    from standup import tasks
     from standup.envs.standup_env import StandUpEnv
 
     task = tasks.make_task(task_name)
@@ -85,7 +85,7 @@ def bench_env(task_name, n, steps, device, floor_name, motion="default"):
 
 def bench_train(n, iters, device, motion="default"):
     """End-to-end PPO (collection + update) policy steps/s at ``n`` worlds, g1_hard."""
-    import tasks
+    from standup import tasks
     from standup.envs.standup_env import StandUpEnv
     from standup.training import StandUpRunner, rsl_rl_cfg
 

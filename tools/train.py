@@ -1,4 +1,4 @@
-"""Train a stand-up policy with rsl_rl's OnPolicyRunner on batched MuJoCo Warp worlds.
+"""Train a stand-up policy (the same as the console script ``standup-train``; see standup/cli/train.py).
 
   python tools/train.py task=g1_hard                          # GPU if present, else Warp's CPU device
   python tools/train.py task=g1_soft init_checkpoint=logs/g1_hard/<run>/model_399.pt
@@ -7,27 +7,12 @@
   python tools/train.py -m task=g1_hard,ablation_track_only seed=1,2,3
 """
 
-from __future__ import annotations
-
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-import hydra  # noqa: E402
-from omegaconf import DictConfig  # noqa: E402
-
-import tasks  # noqa: E402
-
-tasks.register_configs()
-
-
-@hydra.main(config_path="../conf", config_name="config", version_base="1.3")
-def main(cfg: DictConfig) -> None:
-    from standup.train_job import run
-
-    run(cfg)
-
+from standup.cli.train import main  # noqa: E402
 
 if __name__ == "__main__":
     main()
