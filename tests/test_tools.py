@@ -83,7 +83,7 @@ def test_ship_policy_drops_the_optimiser_and_copies_the_config(tmp_path):
                 "optimizer_state_dict": {"state": {0: torch.zeros(1000)}}}, run / "model_7.pt")
     torch.save({"actor_state_dict": w, "critic_state_dict": w, "iter": 3}, run / "model_3.pt")
     (run / "config.yaml").write_text("task_name: g1_hard\n")
-    p = tool("tools/ship_policy.py", str(run), "mine", "--dest", str(tmp_path / "out"))
+    p = tool("tools/ship_policy.py", str(run), "mine", "--dest", str(tmp_path / "out"), "--no-export")  # a fake net
     assert p.returncode == 0, p.stderr
     saved = torch.load(tmp_path / "out" / "mine.pt", weights_only=False)
     assert saved["iter"] == 7 and "optimizer_state_dict" not in saved  # the latest checkpoint, slimmed

@@ -4,7 +4,9 @@
   python tools/ship_policy.py logs/g1_hard/model_720.pt g1_hard_default
 
 Writes policies/<name>.pt (actor, critic, observation normalisers, iteration, env state; no
-optimiser state) and policies/<name>.yaml (the run's config.yaml), then prints their sizes.
+optimiser state) and policies/<name>.yaml (the run's config.yaml), prints their sizes, and exports
+the policy for runtimes outside the trainer to policies/exported/<name>/ (policy.onnx, policy.pt,
+policy.json: tools/export.py; --no-export skips it).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ def main(argv=None):
     p.add_argument("checkpoint", type=Path, help="a run folder or a model_<iter>.pt")
     p.add_argument("name", help="file stem under policies/, e.g. g1_soft_default")
     p.add_argument("--dest", type=Path, default=ROOT / "policies")
+    p.add_argument("--no-export", dest="export", action="store_false", help="skip policies/exported/<name>/")
     a = p.parse_args(argv)
 
     from standup.training import latest_checkpoint, strip_checkpoint
@@ -42,6 +45,12 @@ def main(argv=None):
     shutil.copyfile(cfg, yaml)
     print(f"[ship] {src} (iteration {saved['iter']}, {src.stat().st_size / 1e6:.1f} MB) -> "
           f"{pt} ({pt.stat().st_size / 1e6:.1f} MB), {yaml}")
+    if a.export:
+        from standup.deploy.export import export
+
+        out = a.dest / "exported" / a.name
+        spec = export(pt, out)
+        print(f"[ship] exported -> {out}/policy.onnx, policy.pt, policy.json (check {spec['checked']})")
 
 
 if __name__ == "__main__":

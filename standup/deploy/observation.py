@@ -1,0 +1,97 @@
+"""The policy observation in numpy, block by block, as ``standup/mdp/observations.py`` builds it on the GPU.
+
+Each block is named by the observation term that makes it in training (``tasks/mdp_tables.py``); its
+size and units go into ``policy.json`` and a runtime rebuilds the vector from that layout.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+NJ = 29  # actuated joints
+
+
+@dataclass(frozen=True)
+class State:
+    """Everything the observation reads at one policy step (MuJoCo conventions, float64)."""
+
+    qpos: np.ndarray  # (36,) root x y z [m, world], root quat w x y z [world], 29 joints [rad]
+    qvel: np.ndarray  # (35,) root linear velocity [m/s, world], root angular velocity [rad/s, body], joints [rad/s]
+    ref_qpos: np.ndarray  # (36,) reference frame i_t
+    ref_qvel: np.ndarray  # (35,)
+    stand_qpos: np.ndarray  # (36,) the `stand` keyframe
+    phase: float  # i_t / (N - 1)
+    action: np.ndarray  # (29,) the action just applied, clipped to [-1, 1] (0 after a reset)
+
+
+@dataclass(frozen=True)
+class Block:
+    size: int
+    units: str
+    sensors: str  # what a real robot needs to provide it
+    fn: Callable[[State], np.ndarray]
+
+
+_ROOT_Q = "root height z [m, world], root orientation quaternion w x y z [world frame], 29 joint angles [rad]"
+_ROOT_V = ("root linear velocity x y z [m/s, world frame], root angular velocity x y z [rad/s, pelvis frame], "
+           "29 joint velocities [rad/s]")
+_JOINTS = "joint encoders"
+_BASE_Q = "root height (not measured on a G1: state estimation), orientation (IMU, yaw drifts), joint encoders"
+_BASE_V = "world linear velocity (not measured on a G1: state estimation), IMU gyro, joint encoders"
+
+BLOCKS: dict[str, Block] = {
+    "base_qpos": Block(34, _ROOT_Q, _BASE_Q, lambda s: s.qpos[2:]),
+    "base_qvel": Block(35, _ROOT_V, _BASE_V, lambda s: s.qvel),
+    "ref_qpos": Block(34, "reference " + _ROOT_Q, "reference motion file", lambda s: s.ref_qpos[2:]),
+    "ref_qvel": Block(35, "reference " + _ROOT_V, "reference motion file", lambda s: s.ref_qvel),
+    "joint_pos_error": Block(NJ, "q - q_ref, 29 joints [rad]", _JOINTS, lambda s: s.qpos[7:] - s.ref_qpos[7:]),
+    "joint_vel_error": Block(NJ, "qdot - qdot_ref, 29 joints [rad/s]", _JOINTS, lambda s: s.qvel[6:] - s.ref_qvel[6:]),
+    "stand_pose_error": Block(NJ, "q - q_stand, 29 joints [rad]", _JOINTS, lambda s: s.qpos[7:] - s.stand_qpos[7:]),
+    "phase": Block(1, "i_t / (N - 1), reference progress [0, 1]", "the controller's clock", lambda s: np.array([s.phase])),
+    "last_action": Block(NJ, "the action just applied, clip(a_t, -1, 1) (0 after a reset) [1]", "the controller",
+                         lambda s: s.action),
+}
+
+
+def layout(terms: dict) -> list[dict]:
+    """``[{name, term, start, stop, size, units, sensors}]`` for an observation group's ``{name: TermCfg}``."""
+    out, start = [], 0
+    for name, term in terms.items():
+        func, params = _func_params(term)
+        if func not in BLOCKS:
+            raise KeyError(f"observation term {name!r} uses {func!r}, which has no deploy block; known: {sorted(BLOCKS)}")
+        if params:
+            raise ValueError(f"observation term {name!r} has params {params}: the deploy blocks take none")
+        b = BLOCKS[func]
+        out.append(dict(name=name, term=func, start=start, stop=start + b.size, size=b.size, units=b.units,
+                        sensors=b.sensors))
+        start += b.size
+    return out
+
+
+def _func_params(term) -> tuple[str, dict]:
+    if isinstance(term, dict):
+        return term["func"], dict(term.get("params") or {})
+    return term.func, dict(term.params or {})
+
+
+def check_layout(blocks: list[dict], size: int) -> None:
+    """The blocks tile [0, size) in order, each with its term's size."""
+    pos = 0
+    for b in blocks:
+        if b["term"] not in BLOCKS:
+            raise KeyError(f"observation block {b['name']!r}: unknown term {b['term']!r}; known: {sorted(BLOCKS)}")
+        if b["start"] != pos or b["stop"] - b["start"] != BLOCKS[b["term"]].size:
+            raise ValueError(f"observation block {b['name']!r} spans [{b['start']}, {b['stop']}), expected "
+                             f"[{pos}, {pos + BLOCKS[b['term']].size})")
+        pos = b["stop"]
+    if pos != size:
+        raise ValueError(f"observation blocks add up to {pos}, the policy input has {size}")
+
+
+def build(blocks: list[dict], state: State) -> np.ndarray:
+    """The observation vector (float64) for ``state``, in the layout's order."""
+    return np.concatenate([np.asarray(BLOCKS[b["term"]].fn(state), dtype=np.float64) for b in blocks])

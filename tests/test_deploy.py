@@ -1,0 +1,212 @@
+"""Export (ONNX + TorchScript + policy.json) and sim-to-sim on plain float64 CPU MuJoCo."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+
+ROOT = Path(__file__).resolve().parent.parent
+SHIPPED = ROOT / "policies" / "g1_soft_default.pt"
+STEPS_02S = 13  # policy steps covering the first 0.2 s (13 x 16 ms = 0.208 s)
+
+onnx = pytest.importorskip("onnx")  # the [test] extra installs onnx and onnxruntime, so CI runs these
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    from standup.deploy.export import export
+
+    out = tmp_path_factory.mktemp("export")
+    spec = export(SHIPPED, out)
+    return out, spec
+
+
+@pytest.fixture(scope="module")
+def actor():
+    from standup.deploy.export import load_actor
+    from standup.eval.play_job import build_task, checkpoint_and_config
+
+    ckpt, cfg = checkpoint_and_config(str(SHIPPED))
+    return load_actor(ckpt, build_task(cfg, {}).agent)
+
+
+def recorded_observations(export_dir, floor="soft", steps=150):
+    """Observations of a plain-MuJoCo rollout of the policy (lying, rising, the last actions)."""
+    from standup.deploy import sim2sim as S
+    from standup.sim import floor as F
+
+    sim = S.load(export_dir, F.preset(floor))
+    obs = [sim.reset()]
+    for _ in range(steps):
+        obs.append(sim.step(sim.policy(obs[-1])))
+    return np.stack(obs).astype(np.float32)
+
+
+def test_onnx_and_torchscript_equal_the_torch_actor_on_recorded_observations(exported, actor):
+    from standup.deploy.export import actor_actions
+    from standup.deploy.onnx_policy import OnnxPolicy
+
+    out, _ = exported
+    obs = recorded_observations(out)
+    assert obs.shape == (151, 255) and np.ptp(obs[:, 2]) > 0.05  # the pelvis moved: varied observations
+    ref = actor_actions(actor, torch.as_tensor(obs)).numpy()
+    pol = OnnxPolicy(out / "policy.onnx")
+    d_onnx = np.abs(np.stack([pol(o) for o in obs]) - ref).max()
+    with torch.inference_mode():
+        d_ts = (torch.jit.load(str(out / "policy.pt"))(torch.as_tensor(obs)) - torch.as_tensor(ref)).abs().max().item()
+    assert d_onnx <= 1e-5 and d_ts <= 1e-5, (d_onnx, d_ts)  # measured: 1.9e-6 and 0
+    assert np.abs(ref).max() > 0.1  # not a trivial comparison
+
+    m = onnx.load(str(out / "policy.onnx"))  # one self-contained file, fixed input, the normaliser inside
+    assert max(o.version for o in m.opset_import if o.domain in ("", "ai.onnx")) >= 17
+    (inp,), (outp,) = m.graph.input, m.graph.output
+    assert inp.name == "obs" and [d.dim_value for d in inp.type.tensor_type.shape.dim] == [1, 255]
+    assert outp.name == "actions" and [d.dim_value for d in outp.type.tensor_type.shape.dim] == [1, 29]
+    mean = actor.obs_normalizer.mean.numpy()
+    assert any(np.allclose(onnx.numpy_helper.to_array(t).ravel(), mean) for t in m.graph.initializer)
+
+
+def test_policy_json_has_what_a_runtime_needs(exported):
+    from standup.deploy.spec import load_spec, sha256
+    from standup.motion import resolve_motion_path
+    from standup.sim import floor as F, scene
+
+    out, _ = exported
+    spec = load_spec(out)  # checks that the blocks tile the observation
+    m = scene.build_model(F.soft())
+    idx = scene.RobotIndex.from_model(m)
+    blocks = spec["observation"]["blocks"]
+    assert sum(b["size"] for b in blocks) == spec["observation"]["size"] == 255 == spec["network"]["input_shape"][1]
+    assert [b["name"] for b in blocks] == ["qpos", "qvel", "ref_qpos", "ref_qvel", "joint_pos_error", "joint_vel_error",
+                                           "stand_pose_error", "phase", "last_action"]
+    assert [(b["start"], b["stop"]) for b in blocks][-2:] == [(225, 226), (226, 255)]
+    assert all(b["units"] and b["sensors"] for b in blocks)
+    assert spec["robot"]["joint_names"] == list(idx.joint_names) and len(idx.joint_names) == 29
+    assert spec["robot"]["joint_names"][0] == "left_hip_pitch_joint"
+    act, pd, tim = spec["action"], spec["pd"], spec["timing"]
+    assert act["scale"] == 0.25 and act["clip"] == [-1.0, 1.0] and "q_ref + scale" in act["rule"]
+    np.testing.assert_allclose(act["q_low"], m.actuator_ctrlrange[:, 0])
+    np.testing.assert_allclose(act["q_high"], m.actuator_ctrlrange[:, 1])
+    kp = dict(zip(spec["robot"]["joint_names"], pd["kp"]))
+    kd = dict(zip(spec["robot"]["joint_names"], pd["kd"]))
+    assert (kp["left_hip_pitch_joint"], kd["left_hip_pitch_joint"]) == (150.0, 4.0)  # README: hips 150/4
+    assert (kp["left_knee_joint"], kd["left_knee_joint"]) == (200.0, 6.0)
+    assert (kp["left_ankle_pitch_joint"], kd["left_ankle_pitch_joint"]) == (200.0, 2.0)
+    assert all(t > 0 for t in pd["torque_limit"])
+    assert (tim["physics_dt_s"], tim["frame_skip"]) == (0.002, 8) and tim["control_dt_s"] == pytest.approx(0.016)
+    ref = spec["reference"]
+    assert ref["file"] == "default_standup.csv" and ref["sha256"] == sha256(resolve_motion_path("default"))
+    assert (ref["frames"], ref["fps"]) == (937, 120.0)
+    assert spec["task"]["name"] == "g1_soft" and spec["task"]["floor"]["name"] == "soft"
+    assert spec["task"]["floor"]["solref"] == [0.1, 1.0]
+    assert spec["source"]["iteration"] == 99 and spec["checked"]["onnx_max_abs_diff"] <= 1e-5
+
+
+def test_shipped_exports_are_those_of_the_shipped_checkpoints():
+    from standup.deploy.spec import load_spec, sha256
+
+    for name in ("g1_hard_default", "g1_soft_default"):
+        spec = load_spec(ROOT / "policies" / "exported" / name)
+        assert spec["source"]["checkpoint_sha256"] == sha256(ROOT / "policies" / f"{name}.pt"), name
+        assert spec["task"]["name"] == name.removesuffix("_default")
+
+
+@pytest.mark.parametrize("floor", ["soft", "hard"])
+def test_shipped_policy_stands_in_plain_mujoco(floor):
+    from standup.deploy import sim2sim as S
+    from standup.eval import metrics as M
+    from standup.sim import floor as F
+
+    sim = S.load(ROOT / "policies" / "exported" / "g1_soft_default", F.preset(floor))
+    assert isinstance(sim.data, mujoco.MjData) and sim.data.qpos.dtype == np.float64
+    r = S.rollout(sim)
+    k = M.compute_metrics(r)["metrics"]
+    assert r.num_steps == sim.max_steps + 1 == 614
+    assert k["final_pelvis_height_m"] >= 0.75 and k["final_uprightness"] >= 0.95, k  # measured 0.770/0.998 soft, 0.783/1.000 hard
+
+
+@pytest.mark.parametrize("floor", ["soft", "hard"])
+def test_plain_mujoco_agrees_with_the_warp_env_over_the_first_0_2_s(floor, actor):
+    """Same policy, reset (frame 0, no noise) and control rule: the float32 Warp env and float64 MuJoCo."""
+    from standup.deploy import sim2sim as S
+    from standup.deploy.export import actor_actions
+    from standup.envs.standup_env import StandUpEnv
+    from standup.eval.play_job import build_task, checkpoint_and_config, set_reset_noise
+    from standup.sim import floor as F
+
+    _, cfg = checkpoint_and_config(str(SHIPPED))
+    task = build_task(cfg, {"floor": floor})
+    set_reset_noise(task, 0.0, 0.0, 1)
+    env = StandUpEnv(task.env, num_envs=1, device="cpu")
+    env.auto_reset = False
+    sim = S.load(ROOT / "policies" / "exported" / "g1_soft_default", F.preset(floor))
+    obs_w, obs_m = env.reset()["policy"], sim.reset()
+    assert np.abs(obs_w[0].numpy() - obs_m).max() < 1e-6
+    dq, dv = [], []
+    for _ in range(STEPS_02S):
+        a_w = actor_actions(actor, obs_w)
+        obs_w = env.step(a_w)[0]["policy"]
+        obs_m = sim.step(sim.policy(obs_m))
+        dq.append(np.abs(env.qpos[0].numpy() - sim.data.qpos).max())
+        dv.append(np.abs(env.qvel[0].numpy() - sim.data.qvel).max())
+    assert env.ref_index[0].item() == sim.ref_index == 25  # the same reference frame
+    assert np.abs(sim.data.qpos - sim.motion.qpos[0]).max() > 0.2  # it moved
+    # measured (CPU): hard max |dqpos| 1.1e-6, |dqvel| 5.7e-5; soft 3.2e-4, 1.4e-2 (a contact between the
+    # float32 and float64 steps comes and goes at ~0.16 s on the compliant floor)
+    assert max(dq) < 2e-3 and max(dv) < 0.1, (max(dq), max(dv))
+    assert abs(env.qpos[0, 2].item() - sim.data.qpos[2]) < 1e-3
+
+
+def run_tool(*args, cwd=ROOT):
+    p = subprocess.run([sys.executable, *args], cwd=cwd, capture_output=True, text=True, timeout=600, check=False)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    return p.stdout
+
+
+def test_export_and_sim2sim_tools_headless_without_torch(tmp_path):
+    out = tmp_path / "exp"
+    run_tool(str(ROOT / "tools" / "export.py"), str(ROOT / "policies" / "g1_hard_default.pt"), "--out", str(out))
+    assert {p.name for p in out.iterdir()} == {"policy.onnx", "policy.pt", "policy.json"}
+    assert json.loads((out / "policy.json").read_text())["task"]["name"] == "g1_hard"
+    res = tmp_path / "s2s"
+    # sim2sim imports neither torch nor warp (a robot-side machine needs numpy, mujoco, onnxruntime)
+    code = ("import sys; sys.modules['torch'] = sys.modules['warp'] = None; sys.path.insert(0, sys.argv[1]); "
+            "from standup.cli.sim2sim import main; main(sys.argv[2:])")
+    stdout = run_tool("-c", code, str(ROOT), str(out), "--floor", "soft", "--steps", "40", "--out", str(res),
+                      "--no-video", "--snapshots", "0")
+    assert "floor=soft" in stdout
+    m = json.loads((res / "metrics.json").read_text())
+    assert m["floor"]["name"] == "soft" and m["num_worlds"] == 1 and m["label"] == "g1_hard@soft+sim2sim"
+    assert {"height_uprightness.png", "contacts.png", "tracking_error.png", "rollout.npz"} <= {p.name for p in res.iterdir()}
+    assert np.load(res / "rollout.npz")["qpos"].shape == (41, 1, 36)
+    custom = run_tool(str(ROOT / "tools" / "sim2sim.py"), str(out), "--solref", "0.05", "1", "--steps", "2",
+                      "--out", str(tmp_path / "c"), "--no-video", "--snapshots", "0", "--no-plots")
+    assert "floor=custom" in custom
+    assert json.loads((tmp_path / "c" / "metrics.json").read_text())["floor"]["solref"] == [0.05, 1.0]
+
+
+def test_sim2sim_names_a_wrong_motion_and_a_checkpoint(tmp_path, exported):
+    out, spec = exported
+    bad = dict(spec, reference=dict(spec["reference"], sha256="0" * 64))
+    (tmp_path / "policy.json").write_text(json.dumps(bad))
+    (tmp_path / "policy.onnx").write_bytes((out / "policy.onnx").read_bytes())
+    p = subprocess.run([sys.executable, str(ROOT / "tools" / "sim2sim.py"), str(tmp_path)], capture_output=True,
+                       text=True, timeout=120)
+    assert p.returncode != 0 and "not the motion this policy was trained on" in p.stderr
+    p = subprocess.run([sys.executable, str(ROOT / "tools" / "sim2sim.py"), str(SHIPPED)], capture_output=True,
+                       text=True, timeout=120)
+    assert p.returncode != 0 and "export it first" in p.stderr
+
+
+def test_ship_policy_exports(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "model_99.pt").write_bytes(SHIPPED.read_bytes())
+    (run / "config.yaml").write_bytes(SHIPPED.with_suffix(".yaml").read_bytes())
+    run_tool(str(ROOT / "tools" / "ship_policy.py"), str(run), "mine", "--dest", str(tmp_path / "p"))
+    assert {p.name for p in (tmp_path / "p" / "exported" / "mine").iterdir()} == {"policy.onnx", "policy.pt", "policy.json"}
