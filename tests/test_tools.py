@@ -39,9 +39,25 @@ def test_run_summary_prints_every_nth_and_the_last_row(tmp_path):
     assert "7 iterations, mean 100 policy steps/s" in p.stdout
 
 
+def test_run_summary_reads_tensorboard_logs(tmp_path):
+    from torch.utils.tensorboard import SummaryWriter
+
+    w = SummaryWriter(str(tmp_path))  # what rsl_rl's default logger writes into the run folder
+    for i in range(5):
+        w.add_scalar("Train/mean_reward", 10.0 + i, i)
+        w.add_scalar("Episode/final_pelvis_height", 0.1 * i, i)
+    w.close()
+    p = tool("tools/run_summary.py", str(tmp_path), "--every", "2", "--keys", "Train/mean_reward",
+             "Episode/final_pelvis_height")
+    assert p.returncode == 0, p.stderr
+    body = [line.split("|") for line in p.stdout.splitlines() if line.startswith("| ") and not line.startswith("| iter")]
+    assert [(r[1].strip(), r[2].strip(), r[3].strip()) for r in body] == [("0", "10", "0"), ("2", "12", "0.2"),
+                                                                           ("4", "14", "0.4")]
+
+
 def test_run_summary_names_a_bad_file(tmp_path):
     p = tool("tools/run_summary.py", str(tmp_path))
-    assert p.returncode != 0 and "no metrics file" in p.stderr
+    assert p.returncode != 0 and "no metrics file" in p.stderr and "TensorBoard" in p.stderr
     (tmp_path / "metrics.jsonl").write_text('{"iteration": 0}\nnot json\n')
     p = tool("tools/run_summary.py", str(tmp_path))
     assert p.returncode != 0 and "metrics.jsonl:2 is not JSON" in p.stderr

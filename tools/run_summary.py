@@ -1,4 +1,5 @@
-"""Print a training run's progress as a table, from its metrics.jsonl (written by `logger=jsonl`).
+"""Print a training run's progress as a table, from its TensorBoard logs (the default logger) or its
+metrics.jsonl (`logger=jsonl`).
 
   python tools/run_summary.py logs/g1_hard [--every 25] [--keys Episode/final_pelvis_height ...]
   python tools/run_summary.py logs/g1_hard logs/g1_soft --plot curves.png   # stages one after another
@@ -29,9 +30,15 @@ DEFAULT_KEYS = (
 
 
 def read_metrics(path: Path) -> list[dict]:
+    """One dict per iteration: from ``metrics.jsonl`` (or the file given), else the folder's TensorBoard event files."""
     f = path / "metrics.jsonl" if path.is_dir() else path
+    events = sorted(path.glob("events.out.tfevents.*")) if path.is_dir() else []
+    if path.is_dir() and not f.exists() and events:
+        return read_tensorboard(events)
+    if path.name.startswith("events.out.tfevents."):
+        return read_tensorboard([path])
     if not f.exists():
-        raise SystemExit(f"run_summary: no metrics file at {f} (train with logger=jsonl)")
+        raise SystemExit(f"run_summary: no metrics file at {f} and no TensorBoard events.out.tfevents.* in {path}")
     rows = []
     for n, line in enumerate(f.read_text().splitlines(), 1):
         if line.strip():
@@ -42,6 +49,23 @@ def read_metrics(path: Path) -> list[dict]:
     if not rows:
         raise SystemExit(f"run_summary: {f} is empty")
     return drop_redone(rows)
+
+
+def read_tensorboard(files: list[Path]) -> list[dict]:
+    """The scalars of TensorBoard event files, one dict per step (= PPO iteration). A resumed run writes a
+    new file that repeats the steps after its last checkpoint: the later file's values win."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    by_step: dict[int, dict] = {}
+    for f in sorted(files, key=lambda p: p.stat().st_mtime):
+        acc = EventAccumulator(str(f), size_guidance={"scalars": 0})
+        acc.Reload()
+        for tag in acc.Tags()["scalars"]:
+            for e in acc.Scalars(tag):
+                by_step.setdefault(int(e.step), {"iteration": int(e.step)})[tag] = float(e.value)
+    if not by_step:
+        raise SystemExit(f"run_summary: no scalars in {', '.join(str(f) for f in files)}")
+    return [by_step[k] for k in sorted(by_step)]
 
 
 def drop_redone(rows: list[dict]) -> list[dict]:
@@ -107,7 +131,7 @@ def plot(runs: list[tuple[str, list[dict]]], keys, path: Path, overlay: bool = F
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("runs", type=Path, nargs="+", help="run folders (or their metrics.jsonl)")
+    p.add_argument("runs", type=Path, nargs="+", help="run folders (TensorBoard events or metrics.jsonl), or a metrics.jsonl")
     p.add_argument("--every", type=int, default=25)
     p.add_argument("--keys", nargs="+", default=list(DEFAULT_KEYS))
     p.add_argument("--plot", type=Path, help="also write the curves of --keys to this image")
