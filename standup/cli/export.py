@@ -3,6 +3,7 @@
   standup-export                                     # the shipped g1_soft policy -> ./g1_soft_default_export/
   standup-export logs/g1_soft/<run> --out exported/  # the run's latest model_<iter>.pt
   standup-export policies/g1_hard_default.pt --out policies/exported/g1_hard_default
+  standup-export policies/bones_bal_rsi_g1_soft.pt motion=<clip.csv> env.motion_height=balanced  # as play.py
 
 policy.onnx (opset 18) and policy.pt (TorchScript) take the raw float32 observation `obs` (1, 255), the
 normaliser inside, and return the mean action `actions` (1, 29); policy.json holds the joints, action
@@ -23,17 +24,32 @@ def main(argv=None):
     p.add_argument("checkpoint", nargs="?", default=None,
                    help="a run folder, a model_<iter>.pt or a shipped policies/<name>.pt (default: g1_soft_default)")
     p.add_argument("--out", type=Path, default=None, help="output folder (default: ./<checkpoint stem>_export)")
-    a = p.parse_args(argv)
+    p.add_argument("overrides", nargs="*", default=[],
+                   help="motion=<name or file>, floor=hard|soft, env.<key>=<value> (as for standup-play)")
+    a = p.parse_intermixed_args(argv)
+    if a.checkpoint and "=" in a.checkpoint:  # only overrides given: the default checkpoint
+        a.overrides, a.checkpoint = [a.checkpoint, *a.overrides], None
     from standup.deploy.export import export
 
     out = a.out or Path(f"{Path(a.checkpoint).stem if a.checkpoint else 'g1_soft_default'}_export")
     try:
-        spec = export(a.checkpoint, out)
+        spec = export(a.checkpoint, out, overrides=_overrides(a.overrides))
     except (FileNotFoundError, ValueError, KeyError) as e:
         raise SystemExit(f"standup-export: {e}") from None
     print(f"[export] {spec['source']['checkpoint']} (iteration {spec['source']['iteration']}) -> {out}/policy.onnx, "
           f"policy.pt, policy.json; check: {json.dumps(spec['checked'])}")
     return 0
+
+
+def _overrides(items: list[str]) -> dict:
+    from omegaconf import OmegaConf
+
+    from standup.cli.play import _flatten
+
+    bad = [o for o in items if "=" not in o]
+    if bad:
+        raise SystemExit(f"standup-export: overrides are key=value, got {bad}")
+    return _flatten(OmegaConf.to_container(OmegaConf.from_dotlist(items)))
 
 
 if __name__ == "__main__":
