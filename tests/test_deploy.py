@@ -59,7 +59,7 @@ def test_onnx_and_torchscript_equal_the_torch_actor_on_recorded_observations(exp
     d_onnx = np.abs(np.stack([pol(o) for o in obs]) - ref).max()
     with torch.inference_mode():
         d_ts = (torch.jit.load(str(out / "policy.pt"))(torch.as_tensor(obs)) - torch.as_tensor(ref)).abs().max().item()
-    assert d_onnx <= 1e-5 and d_ts <= 1e-5, (d_onnx, d_ts)  # measured: 1.9e-6 and 0
+    assert d_onnx <= 1e-5 and d_ts <= 1e-5, (d_onnx, d_ts)  # measured: 1.2e-6 and 0
     assert np.abs(ref).max() > 0.1  # not a trivial comparison
 
     m = onnx.load(str(out / "policy.onnx"))  # one self-contained file, fixed input, the normaliser inside
