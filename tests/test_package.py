@@ -3,7 +3,6 @@
 import ast
 import subprocess
 import sys
-
 from fnmatch import fnmatch
 from pathlib import Path
 
