@@ -127,7 +127,7 @@ def test_checkpoint_dir_of_another_run_is_refused(tmp_path):
 
 def notebook_config(**top):
     """A training config built in Python (no Hydra), as in a notebook."""
-    import tasks
+    from standup import tasks
 
     cfg = OmegaConf.create(OmegaConf.to_container(OmegaConf.structured(tasks.make_task("g1_hard"))))
     return OmegaConf.merge(cfg, {"agent": {"num_envs": 2, "num_steps_per_env": 4, "max_iterations": 2,
