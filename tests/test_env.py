@@ -175,3 +175,77 @@ def test_reward_is_scored_against_the_configured_reference_frame(frame):
     task.env.reward_frame = "previous"
     with pytest.raises(ValueError, match="env.reward_frame must be one of"):
         StandUpEnv(task.env, num_envs=1, device="cpu")
+
+
+@pytest.fixture(scope="module")
+def env_events():
+    """g1_hard with startup (per-world floor friction and softness), interval (push) and a noise curriculum."""
+    from standup.managers.terms import CurriculumTermCfg, EventTermCfg
+
+    task = tasks.make_task("g1_hard")
+    task.env.motion = "default"
+    task.env.events.update({
+        "friction": EventTermCfg("floor_friction", {"friction_range": [0.05, 1.5]}, mode="startup"),
+        "softness": EventTermCfg("floor_solref_timeconst", {"timeconst_range": [0.02, 0.1]}, mode="startup"),
+        "push": EventTermCfg("push_by_velocity", {"velocity_range": {"x": [3.0, 3.0]}}, mode="interval",
+                             interval_range_s=[100.0, 100.0]),  # fires only where a test runs the timer out
+    })
+    task.env.curriculum = {"joint_noise": CurriculumTermCfg(
+        "linear_param", {"term": "joint_noise", "param": "std", "start": 0.0, "end": 0.5})}
+    return StandUpEnv(task.env, num_envs=N, device="cpu")
+
+
+def test_startup_events_give_each_world_its_own_floor(env_events):
+    """floor_friction / floor_solref_timeconst: per-world values in range in the Warp model (other geoms
+    keep the compiled values), and the physics uses them: on a slippery floor a pushed robot slides further."""
+    e = env_events
+    m, f = e.mj_model, e.robot.floor_geom
+    friction, solref = e.sim.model_field("geom_friction"), e.sim.model_field("geom_solref")
+    assert friction.shape == (N, m.ngeom, 3) and solref.shape == (N, m.ngeom, 2)
+    mu, tc = friction[:, f, 0], solref[:, f, 0]
+    assert ((mu >= 0.05) & (mu <= 1.5)).all() and len(set(mu.tolist())) == N
+    assert ((tc >= 0.02) & (tc <= 0.1)).all() and len(set(tc.tolist())) == N
+    others = [g for g in range(m.ngeom) if g != f]
+    torch.testing.assert_close(friction[:, others], torch.as_tensor(m.geom_friction[others], dtype=torch.float32).expand(N, -1, -1))
+    torch.testing.assert_close(solref[:, f, 1], torch.full((N,), float(m.geom_solref[f, 1])))
+    # physics: the same lying state and push in every world, floor friction 0.05 / 1.5 / 1.5
+    friction[:, f, 0] = torch.tensor([0.05, 1.5, 1.5])
+    solref[:, f, 0] = 0.02
+    e.reset()
+    q, v = e.qpos[:1].repeat(N, 1), torch.zeros(N, m.nv)
+    v[:, 0] = 1.5
+    e.sim.set_state(torch.arange(N), q, v, e.sim.ctrl[:1].repeat(N, 1))
+    for _ in range(15):
+        e.sim.step()
+    slide = e.qpos[:, 0] - q[:, 0]
+    assert float(slide[0]) > float(slide[1]) + 0.05, slide
+    assert float(slide[1]) == pytest.approx(float(slide[2]), abs=1e-5)
+
+
+def test_curriculum_changes_the_noise_applied_at_reset(env_events):
+    """linear_param through the event manager: joint noise std 0 at progress 0 (the reset state is the reference
+    frame exactly), 0.5 at progress 1 (the reset joints deviate from it by ~0.5 rad)."""
+    e = env_events
+    e.training_horizon = 100
+    deviation = {}
+    for counter in (0, 100):
+        e.common_step_counter = counter
+        e.reset()
+        deviation[counter] = e.qpos[:, 7:] - e.motion_qpos[e.start_frame, 7:]
+    assert e.event_manager.get_term_cfg("joint_noise").params["std"] == 0.5
+    assert e.curriculum_manager.state["joint_noise"] == 0.5
+    assert float(deviation[0].abs().max()) == 0.0
+    assert 0.35 < float(deviation[100].std()) < 0.65
+    e.common_step_counter = 0
+    e.reset()
+
+
+def test_interval_push_in_step_reaches_only_the_worlds_due(env_events):
+    e = env_events
+    e.reset()
+    e.event_manager.time_left["push"] = torch.tensor([0.001, 50.0, 0.001])
+    e.step(torch.zeros(N, e.num_actions))
+    vx = e.qvel[:, 0]
+    assert float(vx[0]) > 2.5 and float(vx[2]) > 2.5 and abs(float(vx[1])) < 0.5, vx
+    assert float(e.event_manager.time_left["push"][0]) == pytest.approx(100.0)
+

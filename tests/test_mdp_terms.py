@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from standup.envs.standup_env import phase_gates
-from standup.managers import RewardManager
-from standup.managers.terms import RewardTermCfg, registered, resolve
+from standup.managers import CurriculumManager, EventManager, RewardManager
+from standup.managers.terms import CurriculumTermCfg, EventTermCfg, RewardTermCfg, registered, resolve
+from standup.mdp.gates import phase_gates
 from standup.mdp import curriculum, events, observations as obs, rewards as rw, terminations as term
 
 N = 3
@@ -98,8 +98,8 @@ def test_reward_manager_composes_weights_gates_and_guards_nan():
         "alive": RewardTermCfg("constant", weight=0.2),
         "action": RewardTermCfg("action_l2", weight=-0.002),
     }
-    mgr = RewardManager(cfg, env)
     gates = phase_gates(env.phase, 0.65, 0.35, 0.5)
+    mgr = RewardManager(cfg, env, gate_names=gates)
     r = mgr.compute(gates)
     expect = (2.0 * rw.joint_pos_tracking(env) * gates["track"] + 2.0 * rw.uprightness(env) * gates["stand"]
               + 0.2 - 0.002 * rw.action_l2(env))
@@ -116,8 +116,10 @@ def test_reward_manager_composes_weights_gates_and_guards_nan():
 
 def test_reward_manager_rejects_bad_shapes_and_gates():
     env = fake_env()
-    with pytest.raises(ValueError, match="gate"):
-        RewardManager({"x": RewardTermCfg("constant", gate="sometimes")}, env)
+    with pytest.raises(ValueError, match=r"gate must be null or one of the env's gates \['track'\], got 'sometimes'"):
+        RewardManager({"x": RewardTermCfg("constant", gate="sometimes")}, env, gate_names=("track",))
+    with pytest.raises(ValueError, match="got 'track'"):  # the manager knows no gate the env did not supply
+        RewardManager({"x": RewardTermCfg("constant", gate="track")}, env)
     mgr = RewardManager({"x": RewardTermCfg("tests.test_mdp_terms:_bad_shape")}, env)
     with pytest.raises(ValueError, match="shape"):
         mgr.compute({})
@@ -182,22 +184,35 @@ def test_reset_events_sample_start_frames_and_noise():
             events.reset_to_reference(env, mask, start_frames=1, first_frame=bad)
 
 
+def event_env(events: dict, n=N, **fields):
+    """A fake env with an event manager over ``events``."""
+    env = SimpleNamespace(num_envs=n, device=torch.device("cpu"), **fields)
+    env.event_manager = EventManager(events, env)
+    return env
+
+
 def test_curriculum_is_linear_in_progress():
-    cfg = SimpleNamespace(events={"joint_noise": SimpleNamespace(params={"std": 0.0})})
+    env = event_env({"joint_noise": EventTermCfg("joint_position_noise", {"std": 0.0})})
     for p, expect in [(0.0, 0.005), (0.5, 0.0175), (1.0, 0.030)]:
-        env = SimpleNamespace(cfg=cfg, training_progress=lambda p=p: p)
+        env.training_progress = lambda p=p: p
         v = curriculum.linear_param(env, "joint_noise", "std", 0.005, 0.030)
-        assert v == pytest.approx(expect) and cfg.events["joint_noise"].params["std"] == pytest.approx(expect)
+        assert v == pytest.approx(expect)
+        assert env.event_manager.get_term_cfg("joint_noise").params == {"std": pytest.approx(expect)}
+    with pytest.raises(ValueError, match="unknown parameter 'sdt'. Did you mean 'std'"):
+        curriculum.linear_param(env, "joint_noise", "sdt", 0.0, 1.0)  # the event's parameters are checked
+    with pytest.raises(KeyError, match="no event term 'joint_nosie'. Did you mean 'joint_noise'"):
+        curriculum.linear_param(env, "joint_nosie", "std", 0.0, 1.0)
 
 
 def test_start_state_curriculum_anneals_from_the_whole_motion_to_the_first_frames():
     """1000 reference frames: every frame at progress 0, the first 6 from progress 0.7 on; and the reset
     event then draws frames only from the current range."""
-    cfg = SimpleNamespace(events={"start_frame": SimpleNamespace(params={"start_frames": 6})})
+    env = event_env({"start_frame": EventTermCfg("reset_to_reference", {"start_frames": 6})},
+                    motion_qpos=torch.zeros(1000, 36))
     for p, expect in [(0.0, 1000), (0.35, 503), (0.7, 6), (1.0, 6)]:
-        env = SimpleNamespace(cfg=cfg, training_progress=lambda p=p: p, motion_qpos=torch.zeros(1000, 36))
+        env.training_progress = lambda p=p: p
         assert curriculum.anneal_start_frames(env, "start_frame", end=6, until=0.7) == expect
-        assert cfg.events["start_frame"].params["start_frames"] == expect
+        assert env.event_manager.get_term_cfg("start_frame").params["start_frames"] == expect
     with pytest.raises(ValueError, match="end=0 must be in \\[1, 1000\\]"):
         curriculum.anneal_start_frames(env, end=0)
     with pytest.raises(ValueError, match="until=0"):
@@ -210,3 +225,88 @@ def test_unknown_terms_name_the_problem():
     with pytest.raises(KeyError, match="could not be imported"):
         resolve("reward", "nowhere.module:func")
     assert "foot_slip" in registered("reward") and "phase" in registered("observation")
+
+
+def _raises_type_error(env):
+    raise TypeError("a bug inside the term")
+
+
+def test_term_params_are_checked_when_the_manager_is_built():
+    """Unknown or missing parameters fail at build time, naming term, parameter and the accepted ones."""
+    env = fake_env()
+    with pytest.raises(ValueError, match=r"reward term 'pose' \(joint_pos_tracking\): unknown parameter 'scal'\. "
+                                         r"Did you mean 'scale'\? Accepted parameters: \['scale'\]"):
+        RewardManager({"pose": RewardTermCfg("joint_pos_tracking", {"scal": 4.0})}, env)
+    with pytest.raises(ValueError, match=r"curriculum term 'noise' \(linear_param\): missing parameter\(s\) \['end', 'start'\]"):
+        CurriculumManager({"noise": CurriculumTermCfg("linear_param", {"term": "joint_noise", "param": "std"})}, env)
+    with pytest.raises(ValueError, match=r"event term 'push' \(push_by_velocity\): unknown parameter 'velocity'\. "
+                                         r"Did you mean 'velocity_range'"):
+        EventManager({"push": EventTermCfg("push_by_velocity", {"velocity": {}}, mode="interval",
+                                           interval_range_s=[1.0, 2.0])}, env)
+
+
+def test_type_error_inside_a_term_propagates_as_itself():
+    mgr = RewardManager({"x": RewardTermCfg("tests.test_mdp_terms:_raises_type_error")}, fake_env())
+    with pytest.raises(TypeError, match="^a bug inside the term$"):
+        mgr.compute({})
+
+
+def test_get_and_set_term_cfg():
+    env = fake_env()
+    mgr = RewardManager({"pose": RewardTermCfg("joint_pos_tracking", {"scale": 4.0}, weight=2.0)}, env)
+    cfg = mgr.get_term_cfg("pose")
+    assert (cfg.func, cfg.params, cfg.weight) == ("joint_pos_tracking", {"scale": 4.0}, 2.0)
+    mgr.set_term_cfg("pose", RewardTermCfg("joint_pos_tracking", {"scale": 1.0}, weight=3.0))
+    torch.testing.assert_close(mgr.compute({}), 3.0 * rw.joint_pos_tracking(env, 1.0))
+    with pytest.raises(ValueError, match="unknown parameter 'scal'"):
+        mgr.set_term_cfg("pose", RewardTermCfg("joint_pos_tracking", {"scal": 1.0}))
+    assert mgr.get_term_cfg("pose").params == {"scale": 1.0}  # a refused config leaves the term as it was
+    with pytest.raises(KeyError, match="no reward term 'pos'. Did you mean 'pose'"):
+        mgr.get_term_cfg("pos")
+
+
+def test_event_modes_are_checked():
+    env = fake_env()
+    with pytest.raises(ValueError, match=r"mode must be one of \('startup', 'reset', 'interval'\), got 'sometimes'"):
+        EventManager({"x": EventTermCfg("velocity_noise", mode="sometimes")}, env)
+    for bad in (None, [1.0], [2.0, 1.0], [0.0, 1.0]):
+        with pytest.raises(ValueError, match="needs interval_range_s"):
+            EventManager({"x": EventTermCfg("push_by_velocity", mode="interval", interval_range_s=bad)}, env)
+    with pytest.raises(ValueError, match="interval_range_s is for mode 'interval' only"):
+        EventManager({"x": EventTermCfg("velocity_noise", interval_range_s=[1.0, 2.0])}, env)
+
+
+def test_interval_event_fires_only_in_the_worlds_due():
+    """Per-world timers: the worlds whose timer runs out get the push (and a new interval); the others keep
+    their velocity and count down; a reset world draws a fresh interval."""
+    n = 4
+    env = event_env({"push": EventTermCfg("push_by_velocity", {"velocity_range": {"x": [1.0, 2.0], "z": [-3.0, -3.0]}},
+                                          mode="interval", interval_range_s=[0.5, 1.0])},
+                    n=n, qvel=torch.zeros(n, 35))
+    mgr = env.event_manager
+    timers = mgr.time_left["push"]
+    assert ((timers >= 0.5) & (timers <= 1.0)).all()  # drawn when built
+    mgr.time_left["push"] = torch.tensor([0.01, 0.5, 0.016, 1.0])
+    mgr.apply_interval(0.016)
+    due = torch.tensor([True, False, True, False])
+    v = env.qvel
+    assert ((v[due, 0] >= 1.0) & (v[due, 0] <= 2.0)).all() and (v[due, 2] == -3.0).all()
+    assert (v[due, 1] == 0).all() and (v[due, 3:] == 0).all()  # y not in the range: no push
+    assert (v[~due] == 0).all()  # worlds not due: untouched
+    t = mgr.time_left["push"]
+    assert ((t[due] >= 0.5) & (t[due] <= 1.0)).all()  # a new interval
+    torch.testing.assert_close(t[~due], torch.tensor([0.5, 1.0]) - 0.016)
+    mgr.time_left["push"] = torch.full((n,), 0.1)
+    mgr.apply_reset(torch.tensor([False, True, False, False]))
+    t = mgr.time_left["push"]
+    assert 0.5 <= float(t[1]) <= 1.0 and (t[[0, 2, 3]] == 0.1).all()
+
+
+def test_event_manager_collects_the_model_fields_its_terms_write():
+    env = fake_env()
+    mgr = EventManager({"friction": EventTermCfg("floor_friction", mode="startup"),
+                        "soft": EventTermCfg("floor_solref_timeconst", mode="startup"),
+                        "friction2": EventTermCfg("floor_friction", {"friction_range": [1.0, 1.0]}, mode="startup"),
+                        "noise": EventTermCfg("velocity_noise")}, env)
+    assert mgr.model_fields == ("geom_friction", "geom_solref")
+    assert mgr.mode_names("startup") == ["friction", "soft", "friction2"] and mgr.mode_names("reset") == ["noise"]

@@ -1,7 +1,8 @@
 """The stand-up environment: scene + reference motion + managers, stepped on batched Warp worlds.
 
+Built: scene -> managers -> per-world model fields the event terms write -> startup events -> reset.
 Per policy step (16 ms): q_cmd = clip(q_ref + s_a a, joint limits) -> 8 physics steps ->
-terminations -> rewards -> masked in-place reset of finished worlds -> observations.
+terminations -> rewards -> masked in-place reset of finished worlds -> interval events -> observations.
 Nothing in ``step()`` synchronises with the host except rsl_rl's own bookkeeping and the
 periodic overflow check (every ``sim.overflow_check_interval`` steps).
 """
@@ -16,15 +17,10 @@ from tensordict import TensorDict
 
 from standup.config import EnvCfg
 from standup.managers import CurriculumManager, EventManager, ObservationManager, RewardManager, TerminationManager
+from standup.mdp.gates import phase_gates
 from standup.motion import load_motion
 from standup.sim.scene import RobotIndex, build_model
 from standup.sim.warp_sim import WarpSim
-
-
-def phase_gates(phase: torch.Tensor, start: float, span: float, track_drop: float) -> dict[str, torch.Tensor]:
-    """Paper: w_t = clip((phi - 0.65) / 0.35, 0, 1), w_track = 1 - 0.5 w_t."""
-    w = ((phase - start) / span).clamp(0.0, 1.0)
-    return {"stand": w, "track": 1.0 - track_drop * w}
 
 
 REWARD_FRAMES = ("next", "commanded")
@@ -93,7 +89,10 @@ class StandUpEnv(VecEnv):
         self.curriculum_manager = CurriculumManager(cfg.curriculum, self)
         self.event_manager = EventManager(cfg.events, self)
         self.termination_manager = TerminationManager(cfg.terminations, self)
-        self.reward_manager = RewardManager(cfg.rewards, self)
+        self.reward_manager = RewardManager(cfg.rewards, self, gate_names=self.reward_gates())
+        # before anything steps (and a CUDA graph records the model's pointers)
+        self.sim.expand_model_fields(self.event_manager.model_fields)
+        self.event_manager.apply_startup()
         self._reset(torch.ones(n, dtype=torch.bool, device=dev))
         self.observation_manager = ObservationManager(cfg.observations, self)
         self._log_acc = self._new_log_acc()
@@ -109,6 +108,11 @@ class StandUpEnv(VecEnv):
         self.ref_qvel = self.motion_qvel[self.ref_index]
         self.phase = self.ref_index.to(torch.float32) / max(1, self.num_frames - 1)
 
+    def reward_gates(self) -> dict[str, torch.Tensor]:
+        """The per-world factors reward terms may name as their ``gate``: the paper's phase gates."""
+        gc = self.cfg.phase_gate
+        return phase_gates(self.phase, gc.start, gc.span, gc.track_drop)
+
     def training_progress(self) -> float:
         if self.training_horizon <= 0:
             return 0.0
@@ -116,20 +120,21 @@ class StandUpEnv(VecEnv):
 
     # -- contacts and bodies (used by terms) ----------------------------------------------------
     def foot_lin_vel(self) -> torch.Tensor:
-        """World linear velocity of the two foot (ankle-roll) body origins, (N, 2, 3)."""
+        """World linear velocity of the foot body origins, (N, feet, 3)."""
         return self.sim.body_lin_vel(list(self.robot.foot_bodies))
 
     def foot_contact(self) -> torch.Tensor:
-        """(N, 2) bool: foot has at least one active contact with the floor."""
+        """(N, feet) bool: foot has at least one active contact with the floor."""
         s = self.sim
         g0, g1 = s.contact_geom[:, 0].long(), s.contact_geom[:, 1].long()
         floor = self.robot.floor_geom
         foot = torch.where(g0 == floor, self._geom_foot[g1.clamp(min=0)], self._geom_foot[g0.clamp(min=0)])
         valid = s.active_contacts() & ((g0 == floor) | (g1 == floor)) & (foot >= 0)
-        out = torch.zeros(self.num_envs * 2, device=self.device)
-        slot = s.contact_world.long().clamp(0, self.num_envs - 1) * 2 + foot.clamp(min=0)
+        nfeet = len(self.robot.foot_bodies)
+        out = torch.zeros(self.num_envs * nfeet, device=self.device)
+        slot = s.contact_world.long().clamp(0, self.num_envs - 1) * nfeet + foot.clamp(min=0)
         out.index_add_(0, slot, valid.float())
-        return out.view(self.num_envs, 2) > 0
+        return out.view(self.num_envs, nfeet) > 0
 
     # -- VecEnv API -----------------------------------------------------------------------------
     def get_observations(self) -> TensorDict:
@@ -150,14 +155,14 @@ class StandUpEnv(VecEnv):
             self._update_reference()
 
         terminated, time_out = self.termination_manager.compute()
-        gc = self.cfg.phase_gate
-        reward = self.reward_manager.compute(phase_gates(self.phase, gc.start, gc.span, gc.track_drop))
+        reward = self.reward_manager.compute(self.reward_gates())
         if scored_now:
             self._update_reference()
         done = terminated | time_out
         self._accumulate_log(done, terminated, time_out)
         if self.auto_reset:
             self._reset(done)
+        self.event_manager.apply_interval(self.dt)
         self.obs = self.observation_manager.compute()
 
         extras = {"time_outs": time_out, "terminated": terminated}
@@ -198,7 +203,7 @@ class StandUpEnv(VecEnv):
     def _new_log_acc(self):
         z = lambda: torch.zeros((), device=self.device)  # noqa: E731
         acc = {f"Episode_Reward/{k}": z() for k in self.reward_manager.names}
-        acc.update({f"Episode_Termination/{k}": z() for k, _, _ in self.termination_manager.terms})
+        acc.update({f"Episode_Termination/{k}": z() for k in self.termination_manager.names})
         acc["episodes"] = z()
         acc["Episode/length_s"] = z()
         acc["Episode/final_pelvis_height"] = z()

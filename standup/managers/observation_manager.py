@@ -4,25 +4,19 @@ from __future__ import annotations
 
 import torch
 
-from standup.managers.terms import call, resolve
+from standup.managers.manager_base import ManagerBase
+from standup.managers.terms import TermCfg
 
 
-class ObservationManager:
-    def __init__(self, groups: dict, env):
-        self.env = env
-        self.groups = {}
-        for group, gcfg in groups.items():
-            terms = gcfg.terms
-            self.groups[group] = [(n, resolve("observation", t.func), t) for n, t in terms.items() if t is not None]
-        self.dims = {}
-        obs = self.compute()
-        for group, value in obs.items():
-            self.dims[group] = value.shape[-1]
+class ObservationGroup(ManagerBase):
+    """One group's terms, concatenated in config order into (num_envs, d)."""
 
-    def compute_group(self, group: str) -> torch.Tensor:
+    kind = "observation"
+
+    def compute(self) -> torch.Tensor:
         parts = []
-        for name, func, term in self.groups[group]:
-            value = call(func, self.env, term.params)
+        for name in self.terms:
+            value = self._call(name)
             if value.ndim == 1:
                 value = value.unsqueeze(-1)
             if value.shape[0] != self.env.num_envs or value.ndim != 2:
@@ -33,11 +27,27 @@ class ObservationManager:
         # observation finite so the policy and the normaliser never see NaN.
         return torch.nan_to_num(out, nan=0.0, posinf=0.0, neginf=0.0)
 
+
+class ObservationManager:
+    def __init__(self, groups: dict, env):
+        self.env = env
+        self.groups = {group: ObservationGroup(gcfg.terms, env) for group, gcfg in groups.items()}
+        self.dims = {group: value.shape[-1] for group, value in self.compute().items()}
+
+    def compute_group(self, group: str) -> torch.Tensor:
+        return self.groups[group].compute()
+
     def compute(self) -> dict[str, torch.Tensor]:
         return {g: self.compute_group(g) for g in self.groups}
+
+    def get_term_cfg(self, name: str, group: str = "policy") -> TermCfg:
+        return self.groups[group].get_term_cfg(name)
+
+    def set_term_cfg(self, name: str, cfg: TermCfg, group: str = "policy"):
+        self.groups[group].set_term_cfg(name, cfg)
 
     def describe(self) -> str:
         lines = []
         for group, terms in self.groups.items():
-            lines.append(f"[{group}] {self.dims.get(group, '?')} dims: " + ", ".join(n for n, _, _ in terms))
+            lines.append(f"[{group}] {self.dims.get(group, '?')} dims: " + ", ".join(terms.names))
         return "\n".join(lines)

@@ -1,36 +1,39 @@
-"""Reward manager: weighted sum of reward terms, phase gates, NaN guard, per-term episode sums."""
+"""Reward manager: weighted sum of reward terms, optional per-term gates, NaN guard, per-term episode sums.
+
+A gate is a per-world factor a term is multiplied by. The manager does not know what gates mean: the
+env names the gates it supplies (``gate_names``) when the manager is built, and hands their values to
+``compute`` each step; a term whose ``gate`` is not one of them fails at build time.
+"""
 
 from __future__ import annotations
 
 import torch
 
-from standup.managers.terms import RewardTermCfg, call, resolve
+from standup.managers.manager_base import ManagerBase
+from standup.managers.terms import RewardTermCfg
 
-GATES = (None, "track", "stand")
 
+class RewardManager(ManagerBase):
+    kind = "reward"
 
-class RewardManager:
-    def __init__(self, cfg: dict[str, RewardTermCfg], env):
-        self.env = env
-        self.names: list[str] = []
-        self.terms = []
-        for name, term in cfg.items():
-            if term is None:  # a task may drop a term by setting it to null
-                continue
-            if term.gate not in GATES:
-                raise ValueError(f"reward term {name!r}: gate must be one of {GATES}, got {term.gate!r}")
-            self.names.append(name)
-            self.terms.append((resolve("reward", term.func), term))
+    def __init__(self, cfg: dict[str, RewardTermCfg], env, gate_names=()):
+        self.gate_names = tuple(gate_names)
+        super().__init__(cfg, env)
         n = env.num_envs
         self.episode_sums = {k: torch.zeros(n, device=env.device) for k in self.names}
         self.step_values = {k: torch.zeros(n, device=env.device) for k in self.names}
         self.nan_count = torch.zeros((), dtype=torch.int64, device=env.device)
 
+    def _check_term(self, name, term, func):
+        if term.gate is not None and term.gate not in self.gate_names:
+            raise ValueError(f"reward term {name!r}: gate must be null or one of the env's gates "
+                             f"{list(self.gate_names)}, got {term.gate!r}")
+
     def compute(self, gates: dict[str, torch.Tensor]) -> torch.Tensor:
-        """Return r_t (num_envs,). ``gates`` maps gate name -> per-world weight."""
+        """Return r_t (num_envs,). ``gates`` maps each gate name -> per-world factor."""
         total = torch.zeros(self.env.num_envs, device=self.env.device)
-        for name, (func, term) in zip(self.names, self.terms):
-            value = call(func, self.env, term.params)
+        for name, (_, term) in self.terms.items():
+            value = self._call(name)
             if value.shape != total.shape:
                 raise ValueError(f"reward term {name!r} returned shape {tuple(value.shape)}, expected {tuple(total.shape)}")
             bad = ~torch.isfinite(value)

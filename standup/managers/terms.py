@@ -1,6 +1,6 @@
 """Term configs and the term registry.
 
-A term is a plain function ``f(env, **params) -> Tensor`` (event terms also take a reset mask).
+A term is a plain function ``f(env, **params) -> Tensor`` (event terms also take a world mask).
 Its config names it by string, so configs serialize to YAML and every weight and parameter can
 be overridden from the Hydra command line (``env.rewards.pose.weight=3``).
 
@@ -41,6 +41,18 @@ def register(kind: str, name: str | None = None):
     return deco
 
 
+def writes_model_fields(*names: str):
+    """Decorator for an event term that writes per-world model fields (``geom_friction``, ...): the event
+    manager collects these names so the env can give every world its own copy before stepping (and any
+    CUDA graph capture) starts. The term then writes ``env.sim.model_field(name)`` in place."""
+
+    def deco(func):
+        func.model_fields = tuple(names)
+        return func
+
+    return deco
+
+
 def resolve(kind: str, name: str) -> Callable:
     """Look a term function up by registered name or ``module:function`` path."""
     if ":" in name:
@@ -74,7 +86,8 @@ class TermCfg:
 @dataclass
 class RewardTermCfg(TermCfg):
     weight: float = 1.0
-    # Phase gate (paper Eq. for w_t): None, "track" (w_track = 1 - 0.5 w_t) or "stand" (w_t).
+    # A per-world factor the term is multiplied by, named from those the env supplies (None: ungated).
+    # StandUpEnv supplies the paper's phase gates: "track" (w_track = 1 - 0.5 w_t) and "stand" (w_t).
     gate: str | None = None
 
 
@@ -83,18 +96,24 @@ class TerminationTermCfg(TermCfg):
     time_out: bool = False  # a time limit (bootstrapped by PPO), not a failure
 
 
+EVENT_MODES = ("startup", "reset", "interval")
+
+
 @dataclass
 class EventTermCfg(TermCfg):
-    mode: str = "reset"  # only "reset" events exist in this task
+    """An event ``f(env, mask, **params)``, applied to the worlds in ``mask``.
+
+    mode "startup":  once, to every world, when the env is built (before the first step and any
+                     CUDA graph capture); the place for per-world model fields (friction, softness).
+    mode "reset":    to the worlds being reset, writing the staging state ``env.reset_qpos/qvel``.
+    mode "interval": to the worlds whose timer ran out; each world draws its next interval from
+                     ``interval_range_s`` [min, max] seconds (again at each of its resets).
+    """
+
+    mode: str = "reset"
+    interval_range_s: list[float] | None = None  # mode "interval" only
 
 
 @dataclass
 class CurriculumTermCfg(TermCfg):
     pass
-
-
-def call(func: Callable, env, params: dict, *args):
-    try:
-        return func(env, *args, **params)
-    except TypeError as e:
-        raise TypeError(f"term {getattr(func, '__name__', func)} called with params {sorted(params)}: {e}") from e

@@ -1,6 +1,6 @@
 """Reward terms (paper, Table I). Each returns the *unweighted* term (num_envs,); weights and
 phase gates live in the task config. Gates: w_t = clip((phi - 0.65) / 0.35, 0, 1) and
-w_track = 1 - 0.5 w_t (``standup.envs.standup_env.phase_gates``)."""
+w_track = 1 - 0.5 w_t (``standup.mdp.gates``)."""
 
 from __future__ import annotations
 
