@@ -8,6 +8,7 @@ from typing import Any
 
 from standup.managers.terms import CurriculumTermCfg, EventTermCfg, RewardTermCfg, TermCfg, TerminationTermCfg
 from standup.sim.floor import FloorCfg
+from standup.sim.robot import RobotCfg
 
 
 @dataclass
@@ -38,6 +39,7 @@ class PhaseGateCfg:
 class EnvCfg:
     motion: str = "default"  # "default", a shipped motion name, or a path to a BONES-SEED .csv / .npz
     motion_height: str = "ground"  # a .csv motion's height correction: ground|body|balanced|lift|constant|none
+    robot: RobotCfg = field(default_factory=RobotCfg)
     floor: FloorCfg = field(default_factory=FloorCfg)
     sim: SimCfg = field(default_factory=SimCfg)
     action_scale: float = 0.25  # q_cmd = q_ref + s_a a

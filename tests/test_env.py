@@ -249,3 +249,17 @@ def test_interval_push_in_step_reaches_only_the_worlds_due(env_events):
     assert float(vx[0]) > 2.5 and float(vx[2]) > 2.5 and abs(float(vx[1])) < 0.5, vx
     assert float(e.event_manager.time_left["push"][0]) == pytest.approx(100.0)
 
+
+def test_robot_cfg_names_are_checked():
+    from standup.sim.robot import RobotCfg
+    from standup.sim.scene import RobotIndex, build_robot_model
+    from standup.sim import floor
+
+    cfg = RobotCfg()
+    m = build_robot_model(floor.hard(), cfg)
+    idx = RobotIndex.from_model(m, cfg)
+    assert len(idx.joint_names) == m.nu and idx.stand_qpos.shape == (m.nq,) and idx.ctrl_low.shape == (m.nu,)
+    assert m.geom(idx.floor_geom).name == "floor" and m.body(idx.pelvis_body).name == "pelvis"
+    for field, bad in (("pelvis_body", "hips"), ("stand_key", "standing"), ("floor_geom", "ground")):
+        with pytest.raises(KeyError, match=f"no (body|keyframe|geom) named '{bad}'"):
+            RobotIndex.from_model(m, RobotCfg(**{field: bad}))

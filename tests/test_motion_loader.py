@@ -221,7 +221,7 @@ def test_npz_round_trip_exact(real, tmp_path):
 def test_npz_validation(tmp_path):
     bad = tmp_path / "bad.npz"
     np.savez(bad, qpos=np.zeros((5, 30)), qvel=np.zeros((5, 35)), fps=120.0)
-    with pytest.raises(MotionFormatError, match=r"qpos must have shape \(T, 36\)"):
+    with pytest.raises(MotionFormatError, match=r"qvel must have shape \(T, 29\) \(qpos has 30 columns\)"):
         Motion.load(bad)
     q = np.zeros((5, 36))
     q[:, 3] = 1

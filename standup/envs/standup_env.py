@@ -19,7 +19,7 @@ from standup.config import EnvCfg
 from standup.managers import CurriculumManager, EventManager, ObservationManager, RewardManager, TerminationManager
 from standup.mdp.gates import phase_gates
 from standup.motion import load_motion
-from standup.sim.scene import RobotIndex, build_model
+from standup.sim.scene import RobotIndex, build_robot_model
 from standup.sim.warp_sim import WarpSim
 
 
@@ -37,8 +37,8 @@ class StandUpEnv(VecEnv):
         rs = cfg.reward_scale
         if rs is not None and not (isinstance(rs, (int, float)) and math.isfinite(rs) and rs > 0):
             raise ValueError(f"env.reward_scale must be a positive number or null (= the policy dt), got {rs!r}")
-        self.mj_model = build_model(cfg.floor)
-        self.robot = RobotIndex.from_model(self.mj_model)
+        self.mj_model = build_robot_model(cfg.floor, cfg.robot)
+        self.robot = RobotIndex.from_model(self.mj_model, cfg.robot)
         self.sim = WarpSim(
             self.mj_model, num_envs, device=device, substeps=cfg.sim.frame_skip,
             nconmax=cfg.sim.nconmax, njmax=cfg.sim.njmax,

@@ -142,9 +142,9 @@ def write_outputs(env, r, out: Path, video: bool, snapshots: int, save_rollout: 
     return met, written
 
 
-def zero_policy(obs):
+def zero_policy(num_actions: int):
     """No residual: the PD actuators track the reference joints (the open-loop baseline)."""
-    return torch.zeros(obs["policy"].shape[0], 29, device=obs["policy"].device)
+    return lambda obs: torch.zeros(obs["policy"].shape[0], num_actions, device=obs["policy"].device)
 
 
 def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", noise_q=None, noise_qd=None,
@@ -177,7 +177,7 @@ def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", nois
     out = Path(out or Path("logs") / "play" / f"{ckpt.stem}_{task.env.floor.name}_{time.strftime('%Y%m%d_%H%M%S')}")
     torch.manual_seed(int(seed))
     env = StandUpEnv(task.env, num_envs=int(num_envs), device=device)
-    policy = zero_policy if cfg_path is None else load_policy(env, task, ckpt)
+    policy = zero_policy(env.num_actions) if cfg_path is None else load_policy(env, task, ckpt)
     if stochastic:  # actions sampled as in training (mean + exploration noise), not the mean action
         mean_policy = policy
         policy = lambda obs: mean_policy(obs, stochastic_output=True)

@@ -9,43 +9,43 @@ from standup.managers.terms import register
 
 @register("observation")
 def base_qpos(env) -> torch.Tensor:
-    """Simulated qpos without the root's x, y (34): root z, root quat, 29 joints."""
+    """Simulated qpos without the root's x, y (nq - 2; G1: 34): root z, root quat, joints."""
     return env.qpos[:, 2:]
 
 
 @register("observation")
 def base_qvel(env) -> torch.Tensor:
-    """Simulated generalised velocity (35)."""
+    """Simulated generalised velocity (nv; G1: 35)."""
     return env.qvel
 
 
 @register("observation")
 def ref_qpos(env) -> torch.Tensor:
-    """Reference qpos without x, y (34) at the current reference frame."""
+    """Reference qpos without x, y (nq - 2) at the current reference frame."""
     return env.ref_qpos[:, 2:]
 
 
 @register("observation")
 def ref_qvel(env) -> torch.Tensor:
-    """Reference generalised velocity (35)."""
+    """Reference generalised velocity (nv)."""
     return env.ref_qvel
 
 
 @register("observation")
 def joint_pos_error(env) -> torch.Tensor:
-    """e_q = q_sim - q_ref over the 29 joints."""
+    """e_q = q_sim - q_ref over the joints."""
     return env.qpos[:, 7:] - env.ref_qpos[:, 7:]
 
 
 @register("observation")
 def joint_vel_error(env) -> torch.Tensor:
-    """e_qdot = qdot_sim - qdot_ref over the 29 joints."""
+    """e_qdot = qdot_sim - qdot_ref over the joints."""
     return env.qvel[:, 6:] - env.ref_qvel[:, 6:]
 
 
 @register("observation")
 def stand_pose_error(env) -> torch.Tensor:
-    """e_stand = q_sim - q_stand over the 29 joints."""
+    """e_stand = q_sim - q_stand over the joints."""
     return env.qpos[:, 7:] - env.stand_qpos[7:]
 
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from standup.motion.kinematics import finite_difference_qvel, quat_normalize
 
-NQ, NV, NJ = 36, 35, 29  # the G1 model: free root (7 / 6) + 29 hinges
+ROOT_NQ, ROOT_NV = 7, 6  # the free root joint: position + quaternion / linear + angular velocity
 MIN_FRAMES = 10
 
 
@@ -28,11 +28,11 @@ class MotionFormatError(ValueError):
 class Motion:
     """A kinematic reference trajectory sampled at ``fps``; see the module docstring for units."""
 
-    qpos: np.ndarray  # (T, 36)
-    qvel: np.ndarray  # (T, 35)
+    qpos: np.ndarray  # (T, nq): free root (7) + hinge joints, the model's qpos
+    qvel: np.ndarray  # (T, nv = nq - 1)
     fps: float
     source: str = ""
-    joint_names: tuple[str, ...] = field(default_factory=tuple)  # MJCF order, 29 names (may be empty)
+    joint_names: tuple[str, ...] = field(default_factory=tuple)  # MJCF order, one per hinge (may be empty)
 
     def __post_init__(self):
         self.qpos = np.ascontiguousarray(self.qpos, dtype=np.float64)
@@ -120,10 +120,12 @@ def validate_arrays(qpos, qvel, fps: float, joint_names=()) -> str:
     qpos, qvel = np.asarray(qpos), np.asarray(qvel)
     if not np.isfinite(fps) or fps <= 0:
         return f"fps must be a positive number, got {fps}"
-    if qpos.ndim != 2 or qpos.shape[1] != NQ:
-        return f"qpos must have shape (T, {NQ}), got {qpos.shape}"
-    if qvel.ndim != 2 or qvel.shape[1] != NV:
-        return f"qvel must have shape (T, {NV}), got {qvel.shape}"
+    if qpos.ndim != 2 or qpos.shape[1] <= ROOT_NQ:
+        return f"qpos must have shape (T, nq) with nq > {ROOT_NQ} (free root + joints), got {qpos.shape}"
+    nq, nj = qpos.shape[1], qpos.shape[1] - ROOT_NQ
+    nv = ROOT_NV + nj
+    if qvel.ndim != 2 or qvel.shape[1] != nv:
+        return f"qvel must have shape (T, {nv}) (qpos has {nq} columns), got {qvel.shape}"
     if qpos.shape[0] != qvel.shape[0]:
         return f"qpos has {qpos.shape[0]} frames but qvel has {qvel.shape[0]}"
     if qpos.shape[0] < 2:
@@ -138,6 +140,6 @@ def validate_arrays(qpos, qvel, fps: float, joint_names=()) -> str:
     if np.any(np.abs(norms - 1) > 1e-3):
         i = int(np.argmax(np.abs(norms - 1)))
         return f"root quaternion (qpos[:, 3:7]) is not unit norm (frame {i}: |q| = {norms[i]:.4f})"
-    if joint_names and len(joint_names) != NJ:
-        return f"joint_names must list {NJ} joints, got {len(joint_names)}"
+    if joint_names and len(joint_names) != nj:
+        return f"joint_names must list {nj} joints (qpos has {nq} columns), got {len(joint_names)}"
     return ""

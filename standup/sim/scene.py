@@ -1,4 +1,4 @@
-"""Build the G1 scene: the project's robot MJCF plus a floor plane with a chosen contact preset.
+"""Build the scene: a robot MJCF (default: the project's G1) plus a floor plane with a chosen contact preset.
 
 The floor geom gets a priority above every robot geom, so that MuJoCo takes *its* solref, solimp
 and friction for every robot-floor contact instead of mixing them with the robot geom's (the
@@ -15,12 +15,13 @@ import numpy as np
 
 from standup.paths import G1_XML
 from standup.sim.floor import FloorCfg
+from standup.sim.robot import RobotCfg
 
-FLOOR_GEOM = "floor"
+FLOOR_GEOM = RobotCfg.floor_geom
 
 
-def add_floor(spec: mujoco.MjSpec, floor: FloorCfg, condim: int = 3) -> mujoco.MjsGeom:
-    """Add the floor plane geom ``FLOOR_GEOM`` (checker material, ``floor``'s contact parameters) to ``spec``.
+def add_floor(spec: mujoco.MjSpec, floor: FloorCfg, condim: int = 3, name: str = FLOOR_GEOM) -> mujoco.MjsGeom:
+    """Add the floor plane geom ``name`` (checker material, ``floor``'s contact parameters) to ``spec``.
 
     Its priority must exceed every geom already in ``spec``, so the floor's solref/solimp/friction
     (and condim) govern every contact with it.
@@ -36,7 +37,7 @@ def add_floor(spec: mujoco.MjSpec, floor: FloorCfg, condim: int = 3) -> mujoco.M
     mat = spec.add_material(name="floor_mat", texrepeat=[10, 10], reflectance=0.05)
     mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
     return spec.worldbody.add_geom(
-        name=FLOOR_GEOM,
+        name=name,
         type=mujoco.mjtGeom.mjGEOM_PLANE,
         size=[0, 0, 0.05],
         material="floor_mat",
@@ -50,9 +51,9 @@ def add_floor(spec: mujoco.MjSpec, floor: FloorCfg, condim: int = 3) -> mujoco.M
     )
 
 
-def build_spec(floor: FloorCfg, xml_path: str | Path = G1_XML) -> mujoco.MjSpec:
+def build_spec(floor: FloorCfg, xml_path: str | Path = G1_XML, floor_name: str = FLOOR_GEOM) -> mujoco.MjSpec:
     spec = mujoco.MjSpec.from_file(str(xml_path))
-    add_floor(spec, floor)
+    add_floor(spec, floor, name=floor_name)
     spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
                      rgb1=[0.75, 0.82, 0.9], rgb2=[0.35, 0.4, 0.48], width=256, height=256)  # visual only
     spec.visual.global_.offwidth = 1280
@@ -60,19 +61,24 @@ def build_spec(floor: FloorCfg, xml_path: str | Path = G1_XML) -> mujoco.MjSpec:
     return spec
 
 
-def build_model(floor: FloorCfg, xml_path: str | Path = G1_XML) -> mujoco.MjModel:
-    return build_spec(floor, xml_path).compile()
+def build_model(floor: FloorCfg, xml_path: str | Path = G1_XML, floor_name: str = FLOOR_GEOM) -> mujoco.MjModel:
+    return build_spec(floor, xml_path, floor_name).compile()
+
+
+def build_robot_model(floor: FloorCfg, robot: RobotCfg) -> mujoco.MjModel:
+    """``robot``'s MJCF on a floor named ``robot.floor_geom``."""
+    return build_model(floor, robot.xml_path(), robot.floor_geom)
 
 
 @dataclass(frozen=True)
 class RobotIndex:
-    """Names and ids the MDP terms need, resolved once from the compiled model."""
+    """Names and ids the MDP terms need, resolved once from the compiled model (names from ``RobotCfg``);
+    the sizes of its arrays are the model's."""
 
-    joint_names: tuple[str, ...]
+    joint_names: tuple[str, ...]  # actuated joints, actuator order
     floor_geom: int
     pelvis_body: int
-    torso_body: int
-    foot_bodies: tuple[int, int]
+    foot_bodies: tuple[int, ...]
     foot_geoms: tuple[int, ...]
     robot_geoms: tuple[int, ...]
     ctrl_low: np.ndarray
@@ -82,29 +88,35 @@ class RobotIndex:
     fallen_qpos: np.ndarray
 
     @staticmethod
-    def from_model(m: mujoco.MjModel) -> "RobotIndex":
+    def from_model(m: mujoco.MjModel, cfg: RobotCfg | None = None) -> "RobotIndex":
+        cfg = RobotCfg() if cfg is None else cfg
+
+        def ident(kind: mujoco.mjtObj, what: str, n: str) -> int:
+            i = mujoco.mj_name2id(m, kind, n)
+            if i < 0:
+                raise KeyError(f"robot: no {what} named {n!r} in the model (env.robot.{what}...)")
+            return i
+
         name = lambda t, i: mujoco.mj_id2name(m, t, i)  # noqa: E731
-        bid = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n)  # noqa: E731
+        bid = lambda n: ident(mujoco.mjtObj.mjOBJ_BODY, "body", n)  # noqa: E731
+        key = lambda n: m.key_qpos[ident(mujoco.mjtObj.mjOBJ_KEY, "keyframe", n)].copy()  # noqa: E731
         joints = tuple(name(mujoco.mjtObj.mjOBJ_JOINT, m.actuator_trnid[a, 0]) for a in range(m.nu))
-        floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, FLOOR_GEOM)
-        feet = (bid("left_ankle_roll_link"), bid("right_ankle_roll_link"))
+        feet = tuple(bid(b) for b in cfg.foot_bodies)
         foot_geoms = tuple(g for g in range(m.ngeom) if m.geom_bodyid[g] in feet)
         robot_geoms = tuple(g for g in range(m.ngeom) if m.geom_bodyid[g] != 0)
         jid = m.actuator_trnid[:, 0]
-        key = lambda n: m.key_qpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, n)].copy()  # noqa: E731
         return RobotIndex(
             joint_names=joints,
-            floor_geom=floor,
-            pelvis_body=bid("pelvis"),
-            torso_body=bid("torso_link"),
+            floor_geom=ident(mujoco.mjtObj.mjOBJ_GEOM, "geom", cfg.floor_geom),
+            pelvis_body=bid(cfg.pelvis_body),
             foot_bodies=feet,
             foot_geoms=foot_geoms,
             robot_geoms=robot_geoms,
             ctrl_low=m.actuator_ctrlrange[:, 0].copy(),
             ctrl_high=m.actuator_ctrlrange[:, 1].copy(),
             torque_limit=m.jnt_actfrcrange[jid, 1].copy(),
-            stand_qpos=key("stand"),
-            fallen_qpos=key("fallen"),
+            stand_qpos=key(cfg.stand_key),
+            fallen_qpos=key(cfg.fallen_key),
         )
 
 

@@ -97,24 +97,19 @@ class WarpSim:
         self.qvel = t(d.qvel)
         self.ctrl = t(d.ctrl)
         self.qacc_warmstart = t(d.qacc_warmstart)
-        self.time = t(d.time)
         self.xpos = t(d.xpos)  # (N, nbody, 3)
-        self.xquat = t(d.xquat)  # (N, nbody, 4)
         self.xmat = t(d.xmat).view(self.num_worlds, -1, 3, 3)
         self.cvel = t(d.cvel)  # (N, nbody, 6) rot:lin about subtree com
         self.subtree_com = t(d.subtree_com)
-        self.actuator_force = t(d.actuator_force)
         self.nacon = t(d.nacon)
         self.overflow = t(d.overflow)
-        self.nefc = t(d.nefc)
         c = d.contact
         self.contact_dist = t(c.dist)
-        self.contact_pos = t(c.pos)
         self.contact_geom = t(c.geom)
         self.contact_world = t(c.worldid)
-        self.contact_frame = t(c.frame).view(-1, 3, 3)
 
     def model_field(self, name: str) -> torch.Tensor:
+        """Zero-copy view of a model field; (num_worlds, ...) once expanded (write it in place)."""
         return wp.to_torch(getattr(self.model, name))
 
     def expand_model_fields(self, names: tuple[str, ...]):
