@@ -59,7 +59,7 @@ env:
           params: {}
         last_action:
           func: last_action
-          params: {}
+          params: {delay: 1}  # trained before the last-action fix: it observed a_{t-1} one step late (replays as trained)
   rewards:
     pose:
       func: joint_pos_tracking

@@ -263,3 +263,20 @@ def test_robot_cfg_names_are_checked():
     for field, bad in (("pelvis_body", "hips"), ("stand_key", "standing"), ("floor_geom", "ground")):
         with pytest.raises(KeyError, match=f"no (body|keyframe|geom) named '{bad}'"):
             RobotIndex.from_model(m, RobotCfg(**{field: bad}))
+
+
+def test_last_action_delay_1_is_the_observation_of_policies_trained_before_the_fix():
+    """delay=1 observes the action before the one just applied (what every policy trained before the fix saw);
+    the shipped pre-fix policies' configs say so, and delay=2 is refused by name."""
+    task = tasks.make_task("g1_hard")
+    task.env.motion = "default"
+    task.env.observations["policy"].terms["last_action"].params = {"delay": 1}
+    e = StandUpEnv(task.env, num_envs=2, device="cpu")
+    last = slice(255 - 29, 255)
+    a1, a2 = torch.full((2, e.num_actions), 0.3), torch.full((2, e.num_actions), -0.6)
+    assert torch.equal(e.step(a1)[0]["policy"][:, last], torch.zeros(2, 29))
+    torch.testing.assert_close(e.step(a2)[0]["policy"][:, last], a1)
+    from standup.mdp import observations as obs
+
+    with pytest.raises(ValueError, match="delay=2 must be 0"):
+        obs.last_action(e, delay=2)

@@ -25,6 +25,7 @@ class State:
     stand_qpos: np.ndarray  # (36,) the `stand` keyframe
     phase: float  # i_t / (N - 1)
     action: np.ndarray  # (29,) the action just applied, clipped to [-1, 1] (0 after a reset)
+    prev_action: np.ndarray | None = None  # (29,) the one before it (policies with last_action delay 1)
 
 
 @dataclass(frozen=True)
@@ -54,6 +55,23 @@ BLOCKS: dict[str, Block] = {
     "last_action": Block(NJ, "the action just applied, clip(a_t, -1, 1) (0 after a reset) [1]", "the controller",
                          lambda s: s.action),
 }
+# Parameters a block accepts, and the block they select: last_action with delay 1 is the action before the
+# one just applied (policies trained before the last-action fix observed that; see standup/mdp/observations.py).
+PARAMS = {"last_action": {"delay": (0, 1)}}
+_DELAYED_ACTION = Block(NJ, "the action before the one just applied, clip(a_{t-1}, -1, 1) (0 after a reset) [1]",
+                        "the controller", lambda s: s.prev_action)
+
+
+def block_of(term: str, params: dict) -> Block:
+    """The block of ``term`` with ``params`` (only those in PARAMS, with their allowed values)."""
+    allowed = PARAMS.get(term, {})
+    for k, v in params.items():
+        if k not in allowed or v not in allowed[k]:
+            raise ValueError(f"observation term {term!r}: params {params} are not supported by the deploy blocks "
+                             f"(supported: {allowed or 'none'})")
+    if term == "last_action" and params.get("delay", 0) == 1:
+        return _DELAYED_ACTION
+    return BLOCKS[term]
 
 
 def layout(terms: dict) -> list[dict]:
@@ -63,11 +81,9 @@ def layout(terms: dict) -> list[dict]:
         func, params = _func_params(term)
         if func not in BLOCKS:
             raise KeyError(f"observation term {name!r} uses {func!r}, which has no deploy block; known: {sorted(BLOCKS)}")
-        if params:
-            raise ValueError(f"observation term {name!r} has params {params}: the deploy blocks take none")
-        b = BLOCKS[func]
-        out.append(dict(name=name, term=func, start=start, stop=start + b.size, size=b.size, units=b.units,
-                        sensors=b.sensors))
+        b = block_of(func, params)
+        out.append(dict(name=name, term=func, params=params, start=start, stop=start + b.size, size=b.size,
+                        units=b.units, sensors=b.sensors))
         start += b.size
     return out
 
@@ -94,4 +110,5 @@ def check_layout(blocks: list[dict], size: int) -> None:
 
 def build(blocks: list[dict], state: State) -> np.ndarray:
     """The observation vector (float64) for ``state``, in the layout's order."""
-    return np.concatenate([np.asarray(BLOCKS[b["term"]].fn(state), dtype=np.float64) for b in blocks])
+    return np.concatenate([np.asarray(block_of(b["term"], b.get("params") or {}).fn(state), dtype=np.float64)
+                           for b in blocks])

@@ -95,13 +95,14 @@ class Sim2Sim:
         d.qpos[:], d.qvel[:] = self.motion.qpos[0], self.motion.qvel[0]
         d.ctrl[:] = np.clip(d.qpos[7:], self.q_low, self.q_high)
         mujoco.mj_forward(self.model, d)
-        self.steps, self.action = 0, np.zeros(self.model.nu)
+        self.steps, self.action, self.prev_action = 0, np.zeros(self.model.nu), np.zeros(self.model.nu)
         self._set_reference()
         return self.observation()
 
     def observation(self) -> np.ndarray:
         s = O.State(qpos=self.data.qpos.copy(), qvel=self.data.qvel.copy(), ref_qpos=self.ref_qpos,
-                    ref_qvel=self.ref_qvel, stand_qpos=self.stand_qpos, phase=self.phase, action=self.action)
+                    ref_qvel=self.ref_qvel, stand_qpos=self.stand_qpos, phase=self.phase, action=self.action,
+                    prev_action=self.prev_action)
         return O.build(self.blocks, s)
 
     def step(self, action: np.ndarray) -> np.ndarray:
@@ -110,7 +111,7 @@ class Sim2Sim:
         self.data.ctrl[:] = np.clip(self.ref_qpos[7:] + self.scale * a, self.q_low, self.q_high)
         mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
         self.steps += 1
-        self.action = a
+        self.prev_action, self.action = self.action, a
         self._set_reference()
         return self.observation()
 

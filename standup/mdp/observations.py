@@ -56,10 +56,15 @@ def phase(env) -> torch.Tensor:
 
 
 @register("observation")
-def last_action(env) -> torch.Tensor:
+def last_action(env, delay: int = 0) -> torch.Tensor:
     """a_{t-1}: the action applied in the step that led to this observation (clipped to [-1, 1]; 0 after a reset).
 
     After ``env.step(a)`` this is ``clip(a, -1, 1)`` (``env.actions``), as in the authors' code, which stores the
-    action as ``last_action`` before building the next observation. ``env.prev_actions`` is the one before it
-    (used by the smoothness penalty, a_t - a_{t-1})."""
-    return env.actions
+    action as ``last_action`` before building the next observation. ``delay=1`` gives the action before it
+    (``env.prev_actions``): the observation of the policies trained before this was fixed, which saw the
+    previous action one step late; their shipped configs say ``delay: 1`` so they replay as trained."""
+    if delay == 0:
+        return env.actions
+    if delay == 1:
+        return env.prev_actions
+    raise ValueError(f"last_action: delay={delay!r} must be 0 (the action just applied) or 1 (the one before)")
