@@ -36,13 +36,14 @@ class PhaseGateCfg:
 
 
 @dataclass
-class EnvCfg:
-    motion: str = "default"  # "default", a shipped motion name, or a path to a BONES-SEED .csv / .npz
-    motion_height: str = "ground"  # a .csv motion's height correction: ground|body|balanced|lift|constant|none
+class ManagerBasedRLEnvCfg:
+    """What the generic env (``standup.envs.manager_based_rl_env``) is built from: a robot on a floor, the
+    simulation, and the term tables of its managers."""
+
     robot: RobotCfg = field(default_factory=RobotCfg)
     floor: FloorCfg = field(default_factory=FloorCfg)
     sim: SimCfg = field(default_factory=SimCfg)
-    action_scale: float = 0.25  # q_cmd = q_ref + s_a a
+    episode_length_s: float | None = None  # time limit [s]; None: the longest one a command term defines
     # PPO sees r_t * reward_scale (None: the policy step dt, as Isaac Lab and mjlab do). The paper's
     # per-step rewards (Table I) sum to ~4 a step, ~700 a discounted episode at gamma 0.995: a critic
     # that has to fit that with clipped gradients never catches up and the policy stays on the floor
@@ -51,6 +52,21 @@ class EnvCfg:
     # no state, and (rsl_rl normalises advantages) changes only what the critic has to fit. Logged
     # Episode_Reward/* are the unscaled per-step means, in Table I's units.
     reward_scale: float | None = None
+    observations: dict[str, ObservationGroupCfg] = field(default_factory=dict)  # group -> ordered terms
+    rewards: dict[str, RewardTermCfg] = field(default_factory=dict)
+    terminations: dict[str, TerminationTermCfg] = field(default_factory=dict)
+    events: dict[str, EventTermCfg] = field(default_factory=dict)
+    curriculum: dict[str, CurriculumTermCfg] = field(default_factory=dict)
+
+
+@dataclass
+class EnvCfg(ManagerBasedRLEnvCfg):
+    """The stand-up env: the generic env's tables plus the settings of its reference-motion command and
+    residual-PD action terms (``standup.envs.standup_env.StandUpEnv`` builds those terms from them)."""
+
+    motion: str = "default"  # "default", a shipped motion name, or a path to a BONES-SEED .csv / .npz
+    motion_height: str = "ground"  # a .csv motion's height correction: ground|body|balanced|lift|constant|none
+    action_scale: float = 0.25  # q_cmd = q_ref + s_a a
     stand_time: float = 2.0  # standing interval after the reference ends [s]
     # Which reference frame r_t is scored against (decided against the authors' eval.py):
     #   "next":      the frame i_{t+1} of the state the step produced (the frame the next observation shows);
@@ -65,11 +81,6 @@ class EnvCfg:
     # the observation's q̇_ref is a consistent velocity; while lying (the start frames) both are ~0.
     ref_root_velocity: str = "finite_difference"
     phase_gate: PhaseGateCfg = field(default_factory=PhaseGateCfg)
-    observations: dict[str, ObservationGroupCfg] = field(default_factory=dict)  # group -> ordered terms
-    rewards: dict[str, RewardTermCfg] = field(default_factory=dict)
-    terminations: dict[str, TerminationTermCfg] = field(default_factory=dict)
-    events: dict[str, EventTermCfg] = field(default_factory=dict)
-    curriculum: dict[str, CurriculumTermCfg] = field(default_factory=dict)
 
 
 @dataclass

@@ -1,6 +1,7 @@
 """Term configs and the term registry.
 
-A term is a plain function ``f(env, **params) -> Tensor`` (event terms also take a world mask).
+A term is a plain function ``f(env, **params) -> Tensor`` (event terms also take a world mask);
+command and action terms, which keep state, are classes ``Term(env, **params)``.
 Its config names it by string, so configs serialize to YAML and every weight and parameter can
 be overridden from the Hydra command line (``env.rewards.pose.weight=3``).
 
@@ -15,7 +16,7 @@ import importlib
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
-KINDS = ("observation", "reward", "termination", "event", "curriculum")
+KINDS = ("observation", "reward", "termination", "event", "curriculum", "command", "action")
 _REGISTRY: dict[str, dict[str, Callable]] = {k: {} for k in KINDS}
 _TERM_MODULES = {
     "observation": "standup.mdp.observations",
@@ -23,6 +24,8 @@ _TERM_MODULES = {
     "termination": "standup.mdp.terminations",
     "event": "standup.mdp.events",
     "curriculum": "standup.mdp.curriculum",
+    "command": "standup.mdp.commands",
+    "action": "standup.mdp.actions",
 }
 
 
@@ -87,7 +90,8 @@ class TermCfg:
 class RewardTermCfg(TermCfg):
     weight: float = 1.0
     # A per-world factor the term is multiplied by, named from those the env supplies (None: ungated).
-    # StandUpEnv supplies the paper's phase gates: "track" (w_track = 1 - 0.5 w_t) and "stand" (w_t).
+    # The env's command terms supply them: the reference-motion command (standup.mdp.commands) supplies
+    # the paper's phase gates "track" (w_track = 1 - 0.5 w_t) and "stand" (w_t).
     gate: str | None = None
 
 
@@ -117,3 +121,15 @@ class EventTermCfg(TermCfg):
 @dataclass
 class CurriculumTermCfg(TermCfg):
     pass
+
+
+@dataclass
+class CommandTermCfg(TermCfg):
+    """A command term: a class ``Term(env, **params)`` that owns a goal (e.g. a reference motion) and
+    its per-world state; it may supply reward gates and an episode length (``standup.managers.command_manager``)."""
+
+
+@dataclass
+class ActionTermCfg(TermCfg):
+    """An action term: a class ``Term(env, **params)`` that turns its slice of the policy action into
+    actuator commands (``standup.managers.action_manager``)."""

@@ -76,6 +76,8 @@ class RobotIndex:
     the sizes of its arrays are the model's."""
 
     joint_names: tuple[str, ...]  # actuated joints, actuator order
+    qpos_adr: np.ndarray  # their qpos addresses, actuator order
+    dof_adr: np.ndarray  # their dof (qvel) addresses
     floor_geom: int
     pelvis_body: int
     foot_bodies: tuple[int, ...]
@@ -101,12 +103,14 @@ class RobotIndex:
         bid = lambda n: ident(mujoco.mjtObj.mjOBJ_BODY, "body", n)  # noqa: E731
         key = lambda n: m.key_qpos[ident(mujoco.mjtObj.mjOBJ_KEY, "keyframe", n)].copy()  # noqa: E731
         joints = tuple(name(mujoco.mjtObj.mjOBJ_JOINT, m.actuator_trnid[a, 0]) for a in range(m.nu))
+        jid = m.actuator_trnid[:, 0]
         feet = tuple(bid(b) for b in cfg.foot_bodies)
         foot_geoms = tuple(g for g in range(m.ngeom) if m.geom_bodyid[g] in feet)
         robot_geoms = tuple(g for g in range(m.ngeom) if m.geom_bodyid[g] != 0)
-        jid = m.actuator_trnid[:, 0]
         return RobotIndex(
             joint_names=joints,
+            qpos_adr=m.jnt_qposadr[jid].copy(),
+            dof_adr=m.jnt_dofadr[jid].copy(),
             floor_geom=ident(mujoco.mjtObj.mjOBJ_GEOM, "geom", cfg.floor_geom),
             pelvis_body=bid(cfg.pelvis_body),
             foot_bodies=feet,
@@ -142,3 +146,11 @@ def summary(m: mujoco.MjModel) -> str:
             f"[{idx.ctrl_low[a]:+.3f}, {idx.ctrl_high[a]:+.3f}]   {idx.torque_limit[a]:6.1f}"
         )
     return "\n".join(lines)
+
+
+def column_index(adr) -> slice | np.ndarray:
+    """Addresses as a slice when they are contiguous (a view, no gather), else the address array."""
+    adr = np.asarray(adr, dtype=np.int64)
+    if len(adr) and np.array_equal(adr, np.arange(adr[0], adr[0] + len(adr))):
+        return slice(int(adr[0]), int(adr[0]) + len(adr))
+    return adr
