@@ -1,8 +1,9 @@
-# standup: top-level Hydra config. Tasks (tasks/*.py) are registered in Hydra's ConfigStore.
+# standup: top-level Hydra config. Tasks (tasks/*.py) and floor presets (standup/sim/floor.py) are registered
+# in Hydra's ConfigStore (standup.tasks.register_configs).
 #   python tools/train.py task=g1_soft floor=soft motion=/path/clip.csv agent.max_iterations=100
 defaults:
   - task: g1_hard
-  - floor: null          # floor=hard|soft replaces the task's floor; env.floor.solref=[...] for custom
+  - floor: null          # floor=hard|soft (standup/sim/floor.py PRESETS) replaces the task's floor; env.floor.solref=[...] for custom
   - _self_
 
 motion: default          # "default", a shipped motion name, or a path to a BONES-SEED .csv / .npz

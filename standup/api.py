@@ -12,7 +12,7 @@ def task_config(task: str = "g1_soft", **overrides):
 
     from standup.sim import floor as F
     from standup.tasks import make_task
-    from standup.train_job import to_task
+    from standup.jobs.train import to_task
 
     cfg = OmegaConf.structured(make_task(task))
     for key, value in overrides.items():
@@ -51,7 +51,7 @@ def load_policy(path, device: str = "cpu"):
     import torch
 
     from standup.deploy.export import load_actor
-    from standup.eval.play_job import build_task, checkpoint_and_config
+    from standup.jobs.play import build_task, checkpoint_and_config
 
     ckpt, cfg = checkpoint_and_config(str(path))
     actor = load_actor(ckpt, build_task(cfg, {}).agent).to(device)

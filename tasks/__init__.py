@@ -3,7 +3,8 @@
 ``make_task(name)`` returns a TaskCfg that builds without Hydra (motion "default").
 ``register_configs()`` puts every task into Hydra's ConfigStore (group ``task``), so that
 ``python tools/train.py task=g1_soft`` selects one and ``env.rewards.pose.weight=3`` reaches
-any term. Nothing happens on import.
+any term, and every floor preset of ``standup.sim.floor.PRESETS`` (group ``floor``: ``floor=soft``;
+play and the API read the same table). Nothing happens on import.
 """
 
 from __future__ import annotations
@@ -37,3 +38,8 @@ def register_configs():
         node = OmegaConf.to_container(OmegaConf.structured(make()))
         node["env"]["motion"] = "${motion}"  # the top-level `motion=` (conf/config.yaml) picks the reference
         cs.store(group="task", name=name, node=node, package="_global_")
+    from standup.sim.floor import PRESETS
+
+    for name, make in PRESETS.items():  # floor=<name> replaces the task's floor
+        cs.store(group="floor", name=name, node=OmegaConf.to_container(OmegaConf.structured(make())),
+                 package="env.floor")

@@ -12,7 +12,7 @@ def g1_hard() -> TaskCfg:
         observations=t.observations(),
         rewards=t.full_reward(),
         terminations=t.terminations(),
-        events=t.reset_events(std_q=0.005, std_qd=0.005),
+        events=t.reset_events(),  # the paper's reset noise (t.RESET_NOISE_STD)
         curriculum={},
     )
     return TaskCfg(task_name="g1_hard", env=env)

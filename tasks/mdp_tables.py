@@ -8,6 +8,11 @@ from standup.managers.terms import CurriculumTermCfg, EventTermCfg, RewardTermCf
 T = TermCfg
 R = RewardTermCfg
 
+# Reset-noise std: joint positions [rad] and generalised velocities. The paper's (g1_hard, and the start of
+# g1_soft's curriculum), and the end of g1_soft's curriculum (the strongest noise a policy trains with).
+RESET_NOISE_STD = {"joint": 0.005, "velocity": 0.005}
+RESET_NOISE_STD_END = {"joint": 0.030, "velocity": 0.100}
+
 
 def observations() -> dict:
     """o_t = [q_{2:}, qdot, q_ref_{2:}, qdot_ref, e_q, e_qdot, e_stand, phi, a_{t-1}] for actor and critic."""
@@ -68,7 +73,7 @@ def terminations() -> dict:
     }
 
 
-def reset_events(std_q: float = 0.005, std_qd: float = 0.005) -> dict:
+def reset_events(std_q: float = RESET_NOISE_STD["joint"], std_qd: float = RESET_NOISE_STD["velocity"]) -> dict:
     """Start frame from the first 6 reference frames; Gaussian noise on joint positions and all velocities."""
     return {
         "start_frame": EventTermCfg("reset_to_reference", {"start_frames": 6}),
@@ -78,8 +83,11 @@ def reset_events(std_q: float = 0.005, std_qd: float = 0.005) -> dict:
 
 
 def reset_noise_curriculum() -> dict:
-    """sigma_q(p) = 0.005 + p (0.030 - 0.005), sigma_qdot(p) = 0.005 + p (0.100 - 0.005)."""
+    """sigma_q(p) = 0.005 + p (0.030 - 0.005), sigma_qdot(p) = 0.005 + p (0.100 - 0.005) (RESET_NOISE_STD -> _END)."""
+    a, b = RESET_NOISE_STD, RESET_NOISE_STD_END
     return {
-        "joint_noise": CurriculumTermCfg("linear_param", {"term": "joint_noise", "param": "std", "start": 0.005, "end": 0.030}),
-        "velocity_noise": CurriculumTermCfg("linear_param", {"term": "velocity_noise", "param": "std", "start": 0.005, "end": 0.100}),
+        "joint_noise": CurriculumTermCfg("linear_param", {"term": "joint_noise", "param": "std", "start": a["joint"],
+                                                          "end": b["joint"]}),
+        "velocity_noise": CurriculumTermCfg("linear_param", {"term": "velocity_noise", "param": "std",
+                                                             "start": a["velocity"], "end": b["velocity"]}),
     }

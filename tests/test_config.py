@@ -8,7 +8,7 @@ from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
 from standup import tasks
-from standup.train_job import resolve_init_checkpoint, to_task
+from standup.jobs.train import resolve_init_checkpoint, to_task
 
 CONF = str(Path(__file__).resolve().parent.parent / "conf")
 

@@ -29,7 +29,7 @@ def exported(tmp_path_factory):
 @pytest.fixture(scope="module")
 def actor():
     from standup.deploy.export import load_actor
-    from standup.eval.play_job import build_task, checkpoint_and_config
+    from standup.jobs.play import build_task, checkpoint_and_config
 
     ckpt, cfg = checkpoint_and_config(str(SHIPPED))
     return load_actor(ckpt, build_task(cfg, {}).agent)
@@ -136,7 +136,7 @@ def test_plain_mujoco_agrees_with_the_warp_env_over_the_first_0_2_s(floor, actor
     from standup.deploy import sim2sim as S
     from standup.deploy.export import actor_actions
     from standup.envs.standup_env import StandUpEnv
-    from standup.eval.play_job import build_task, checkpoint_and_config, set_reset_noise
+    from standup.jobs.play import build_task, checkpoint_and_config, set_reset_noise
     from standup.sim import floor as F
 
     _, cfg = checkpoint_and_config(str(SHIPPED))

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from standup.eval import droptest as D
+from standup.sim import droptest as D
 from standup.paths import ROOT
 from standup.sim import floor
 

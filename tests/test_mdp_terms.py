@@ -268,12 +268,12 @@ def test_get_and_set_term_cfg():
 def test_event_modes_are_checked():
     env = fake_env()
     with pytest.raises(ValueError, match=r"mode must be one of \('startup', 'reset', 'interval'\), got 'sometimes'"):
-        EventManager({"x": EventTermCfg("velocity_noise", mode="sometimes")}, env)
+        EventManager({"x": EventTermCfg("velocity_noise", {"std": 0.0}, mode="sometimes")}, env)
     for bad in (None, [1.0], [2.0, 1.0], [0.0, 1.0]):
         with pytest.raises(ValueError, match="needs interval_range_s"):
             EventManager({"x": EventTermCfg("push_by_velocity", mode="interval", interval_range_s=bad)}, env)
     with pytest.raises(ValueError, match="interval_range_s is for mode 'interval' only"):
-        EventManager({"x": EventTermCfg("velocity_noise", interval_range_s=[1.0, 2.0])}, env)
+        EventManager({"x": EventTermCfg("velocity_noise", {"std": 0.0}, interval_range_s=[1.0, 2.0])}, env)
 
 
 def test_interval_event_fires_only_in_the_worlds_due():
@@ -307,6 +307,6 @@ def test_event_manager_collects_the_model_fields_its_terms_write():
     mgr = EventManager({"friction": EventTermCfg("floor_friction", mode="startup"),
                         "soft": EventTermCfg("floor_solref_timeconst", mode="startup"),
                         "friction2": EventTermCfg("floor_friction", {"friction_range": [1.0, 1.0]}, mode="startup"),
-                        "noise": EventTermCfg("velocity_noise")}, env)
+                        "noise": EventTermCfg("velocity_noise", {"std": 0.005})}, env)
     assert mgr.model_fields == ("geom_friction", "geom_solref")
     assert mgr.mode_names("startup") == ["friction", "soft", "friction2"] and mgr.mode_names("reset") == ["noise"]

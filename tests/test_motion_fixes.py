@@ -39,7 +39,7 @@ def real(model):
 
 
 def test_default_motion_is_always_held_up_by_more_than_the_hands(model):
-    from standup.motion.checks import floor_support
+    from standup.motion.authoring.checks import floor_support
 
     rep = floor_support(load_motion("default", model), model)
     assert rep["frames"] == 937 and rep["floating_frames"] == 0 and rep["hands_only_frames"] == 0
@@ -47,7 +47,7 @@ def test_default_motion_is_always_held_up_by_more_than_the_hands(model):
 
 
 def test_floor_support_counts_floating_frames(model):
-    from standup.motion.checks import floor_support
+    from standup.motion.authoring.checks import floor_support
 
     m = load_motion("default", model)
     qpos = m.qpos.copy()
@@ -61,7 +61,7 @@ def test_floor_support_counts_floating_frames(model):
 def test_real_clip_rests_on_one_hand_after_the_height_correction(real, model):
     """The authors' clip in this model: a hand goes through the floor before the rise, so the default
     height correction lifts the body until that hand alone touches (policies/README.md)."""
-    from standup.motion.checks import floor_support
+    from standup.motion.authoring.checks import floor_support
 
     rep = floor_support(real[0], model)
     assert rep["floating_frames"] == 0 and rep["longest_hands_only_s"] > 1.0
@@ -75,7 +75,7 @@ def test_real_clip_rests_on_one_hand_after_the_height_correction(real, model):
 
 def test_lift_hands_bends_only_the_arm_of_a_hand_below_the_floor(model):
     from standup.motion.kinematics import hand_geoms, robot_collision_geoms
-    from standup.motion.retarget import lift_hands
+    from standup.motion.authoring.retarget import lift_hands
 
     geoms = robot_collision_geoms(model)
     right = geoms[hand_geoms(model, geoms, "right")]
@@ -109,7 +109,7 @@ def real_body(model):
 def test_real_clip_with_body_height_keeps_the_body_on_the_floor(real, real_body, model):
     """height="body": the body (not a penetrating hand) sets the height and the arm bends onto the
     floor, so nothing floats, no frame rests on the hands alone, and the standing end is on its feet."""
-    from standup.motion.checks import floor_support
+    from standup.motion.authoring.checks import floor_support
 
     motion, info = real_body
     rep = floor_support(motion, model)
@@ -150,7 +150,7 @@ def test_height_correction_is_for_csv_motions_only(tmp_path, model):
 
 
 def test_hull_margin_of_a_square():
-    from standup.motion.checks import convex_hull, hull_margin
+    from standup.motion.authoring.checks import convex_hull, hull_margin
 
     pts = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5], [0.2, 0.7]], dtype=float)
     hull = convex_hull(pts)
@@ -164,7 +164,7 @@ def test_feet_balance_default_motion_vs_the_authors_clip(model, real_body):
     """The default motion keeps its centre of mass over the feet once it stands on them (outside
     for at most a few frames at lift-off); the authors' clip leaves the hand with the centre of mass
     outside the feet's support and steps while rising (policies/README.md)."""
-    from standup.motion.checks import feet_balance
+    from standup.motion.authoring.checks import feet_balance
 
     default = feet_balance(load_motion("default", model), model)
     assert default["frames"] > 300 and default["outside_s"] < 0.1
@@ -180,7 +180,7 @@ def squat_frames(model, n: int = 61, aside: float = 0.08, shifted=slice(25, 36))
     """``n`` frames of the stand keyframe lowered 12 cm into a squat (legs by IK, feet flat where
     they stood), the root of frames ``shifted`` moved ``aside`` [m] along -y, out over the right
     foot's edge (legs again by IK)."""
-    from standup.motion.keyposes import Ctx, foot_poses, leg_ik
+    from standup.motion.authoring.keyposes import Ctx, foot_poses, leg_ik
 
     ctx = Ctx.make(model, 0.0)
     stand = ctx.key("stand")
@@ -197,9 +197,9 @@ def squat_frames(model, n: int = 61, aside: float = 0.08, shifted=slice(25, 36))
 
 
 def test_balance_com_moves_the_root_over_both_feet(model):
-    from standup.motion.checks import feet_support
-    from standup.motion.keyposes import Ctx, foot_poses
-    from standup.motion.retarget import balance_com
+    from standup.motion.authoring.checks import feet_support
+    from standup.motion.authoring.keyposes import Ctx, foot_poses
+    from standup.motion.authoring.retarget import balance_com
 
     q, feet = squat_frames(model)
     before = feet_support(model, q)
@@ -219,7 +219,7 @@ def test_balance_com_moves_the_root_over_both_feet(model):
 
 
 def test_balance_com_leaves_a_balanced_motion_alone(model):
-    from standup.motion.retarget import balance_com, format_balance_fix
+    from standup.motion.authoring.retarget import balance_com, format_balance_fix
 
     q, _ = squat_frames(model, n=5, aside=0.0)
     out, info = balance_com(model, q, 120.0)
@@ -236,7 +236,7 @@ def test_real_clip_balanced_keeps_the_centre_of_mass_over_both_feet(real_body, m
     """height="balanced": the clip's rise leaves the hand with the centre of mass 1.5 cm outside both
     feet; the root shift puts it 2 cm inside without moving the feet, lifting anything off the floor
     or speeding the joints up; the one-foot step while standing (5.44-5.72 s) is left as it is."""
-    from standup.motion.checks import feet_balance, feet_support, floor_support
+    from standup.motion.authoring.checks import feet_balance, feet_support, floor_support
 
     body = real_body[0]
     res = subprocess.run([sys.executable, str(ROOT / "tools" / "convert_motion.py"), str(REAL),
@@ -267,7 +267,7 @@ def test_slow_segment_stretches_only_the_segment(model):
     """A constant-speed ramp of every joint: inside the segment (beyond the ramps) the speed is
     1/factor, outside it is unchanged, the duration grows by (factor - 1) * (length - ramp), the
     frames before the segment and the last frame are the source's."""
-    from standup.motion.timing import slow_segment
+    from standup.motion.authoring.timing import slow_segment
 
     fps, n = 100.0, 301  # 3 s
     idx = RobotIndex.from_model(model)

@@ -1,6 +1,6 @@
 """The project's synthesised stand-ups (motions/default_standup.csv, motions/roll_standup.csv) and their generator.
 
-Every check of a shipped file runs on each (config, file) pair in ``standup.motion.synth.SHIPPED``."""
+Every check of a shipped file runs on each (config, file) pair in ``standup.motion.authoring.synth.SHIPPED``."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ import pytest
 
 from standup.motion import load_motion
 from standup.motion.bones import default_model, joint_column
-from standup.motion.checks import kinematic_report, pd_tracking, self_penetration
-from standup.motion.keyposes import Ctx, expand_joints, foot_poses, gauss_newton, leg_ik, smootherstep, solve_keyposes
-from standup.motion.synth import SHIPPED, load_config, make_motion_file, synthesize
+from standup.motion.authoring.checks import kinematic_report, pd_tracking, self_penetration
+from standup.motion.authoring.keyposes import Ctx, expand_joints, foot_poses, gauss_newton, leg_ik, smootherstep, solve_keyposes
+from standup.motion.authoring.synth import SHIPPED, load_config, make_motion_file, synthesize
 from standup.paths import MOTIONS
 from standup.sim.scene import RobotIndex
 
@@ -217,7 +217,7 @@ def test_pd_tracking_lifts_the_pelvis(case, shipped):
 
 
 def test_root_rot_turns_about_heading_axes(model):
-    from standup.motion.keyposes import root_pose
+    from standup.motion.authoring.keyposes import root_pose
     ctx = Ctx.make(model, -90.0)
     flipped = root_pose(ctx, [0, -90, 0], 0.1, [("x", 180), ("z", 180)])  # on the back, rolled over, turned round
     want = root_pose(ctx, [0, 90, 0], 0.1)  # = lying on the front, head the other way

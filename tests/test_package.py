@@ -30,7 +30,7 @@ def test_tasks_live_under_standup_and_build_without_hydra():
     from omegaconf import OmegaConf
 
     from standup import tasks
-    from standup.train_job import to_task
+    from standup.jobs.train import to_task
 
     assert Path(tasks.__file__).resolve() == ROOT / "tasks" / "__init__.py"  # the repository's tasks/ folder
     for name in tasks.TASKS:
@@ -84,7 +84,7 @@ def test_package_data_covers_what_the_tools_read():
                 return pkg in st["packages"]
         return False
 
-    needed = ["assets/g1/g1.xml", "conf/config.yaml", "conf/floor/hard.yaml", "conf/floor/soft.yaml",
+    needed = ["assets/g1/g1.xml", "conf/config.yaml",
               "motions/default_standup.csv", "motions/roll_standup.csv", "policies/g1_soft_default.pt",
               "policies/g1_soft_default.yaml", "policies/g1_hard_default.pt", "policies/g1_hard_default.yaml",
               *[f"policies/exported/{n}/policy.{e}" for n in ("g1_soft_default", "g1_hard_default")

@@ -67,7 +67,7 @@ def test_play_and_compare(tmp_path):
 
 def test_stochastic_needs_a_policy():
     sys.path.insert(0, str(ROOT))
-    from standup.eval.play_job import run as play
+    from standup.jobs.play import run as play
 
     with pytest.raises(ValueError, match="stochastic=true samples the policy"):
         play(checkpoint="none", stochastic=True, device="cpu")

@@ -13,7 +13,7 @@ from tensordict import TensorDict
 
 from standup.config import AgentCfg
 from standup.paths import POLICIES
-from standup.training import StandUpRunner, atomic_save, rsl_rl_cfg, strip_checkpoint
+from standup.jobs.training import StandUpRunner, atomic_save, rsl_rl_cfg, strip_checkpoint
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -63,7 +63,7 @@ def test_ship_policy_runs_no_code_from_a_checkpoint(crafted, tmp_path):
 
 
 def test_play_runs_no_code_from_a_checkpoint(crafted, tmp_path):
-    from standup.eval import play_job
+    from standup.jobs import play as play_job
 
     path, marker = crafted
     expect_refused(path, marker, lambda: play_job.run(checkpoint=str(path), out=str(tmp_path / "play"), device="cpu",
@@ -105,7 +105,7 @@ def test_resume_removes_stale_temporary_checkpoints(tmp_path):
 
 
 def test_truncated_run_config_is_named(tmp_path):
-    from standup.train_job import resumed_config, to_task
+    from standup.jobs.train import resumed_config, to_task
 
     text = (POLICIES / "g1_hard_default.yaml").read_text()
     (tmp_path / "config.yaml").write_text(text[: len(text) // 3])
@@ -115,7 +115,7 @@ def test_truncated_run_config_is_named(tmp_path):
 
 
 def test_checkpoint_dir_of_another_run_is_refused(tmp_path):
-    from standup.train_job import run
+    from standup.jobs.train import run
 
     (tmp_path / "config.yaml").write_text("task_name: g1_hard\n")
     (tmp_path / "model_0.pt").write_bytes(b"")
@@ -138,7 +138,7 @@ def notebook_config(**top):
 
 
 def test_bad_minibatch_count_is_refused_before_training(tmp_path):
-    from standup.train_job import run
+    from standup.jobs.train import run
 
     cfg = notebook_config(checkpoint_dir=str(tmp_path / "run"))
     cfg.agent.num_mini_batches = 9  # 2 worlds x 4 steps = 8 samples: every loss would be NaN
@@ -171,7 +171,7 @@ class ExplodingEnv:
 def test_nan_losses_stop_training_naming_the_iteration():
     agent = AgentCfg(num_envs=4, num_steps_per_env=4, hidden_dims=[8], num_mini_batches=2)
     runner = StandUpRunner(ExplodingEnv(), rsl_rl_cfg(agent, logger="jsonl"), log_dir=None, device="cpu")
-    with pytest.raises(RuntimeError) as err:  # standup.training.NonFiniteTrainingError
+    with pytest.raises(RuntimeError) as err:  # standup.jobs.training.NonFiniteTrainingError
         runner.learn(num_learning_iterations=5)
     msg = str(err.value)
     assert "training stopped at iteration 1: non-finite value" in msg, msg
@@ -182,7 +182,7 @@ def test_nan_losses_stop_training_naming_the_iteration():
 
 
 def test_notebook_run_gets_its_own_folder_and_resumes_after_a_damaged_checkpoint(tmp_path, monkeypatch, capsys):
-    from standup.train_job import run
+    from standup.jobs.train import run
 
     monkeypatch.chdir(tmp_path)
     log_dir = run(notebook_config())

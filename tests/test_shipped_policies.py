@@ -81,7 +81,7 @@ def test_clip_policies_are_small_and_keep_their_training_setup(name):
 
 
 def test_play_names_a_training_motion_that_is_not_here(tmp_path):
-    from standup.eval.play_job import build_task
+    from standup.jobs.play import build_task
 
     cfg = OmegaConf.load(POLICIES / "bones_bal_rsi_g1_soft.yaml")
     cfg.env.motion = str(tmp_path / "clip_bal.npz")  # absent, as on a fresh clone

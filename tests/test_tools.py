@@ -117,7 +117,7 @@ def test_ship_policy_refuses_a_file_that_is_not_a_checkpoint(tmp_path):
 
 
 def test_a_shipped_policy_cannot_be_resumed_and_says_why(tmp_path):
-    from standup.training import StandUpRunner, strip_checkpoint
+    from standup.jobs.training import StandUpRunner, strip_checkpoint
 
     w = {"mlp.0.weight": torch.randn(2, 2)}
     torch.save({"actor_state_dict": w, "critic_state_dict": w, "iter": 1, "optimizer_state_dict": {}}, tmp_path / "a.pt")

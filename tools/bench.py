@@ -87,13 +87,12 @@ def bench_train(n, iters, device, motion="default"):
     """End-to-end PPO (collection + update) policy steps/s at ``n`` worlds, g1_hard."""
     from standup import tasks
     from standup.envs.standup_env import StandUpEnv
-    from standup.training import StandUpRunner, rsl_rl_cfg
+    from standup.jobs.training import StandUpRunner, rsl_rl_cfg
 
     task = tasks.make_task("g1_hard")
     task.env.motion = motion
-    env = StandUpEnv(task.env, num_envs=n, device=device)
+    env = StandUpEnv(task.env, num_envs=n, device=device, log_interval=task.agent.num_steps_per_env)
     cfg = rsl_rl_cfg(task.agent)
-    env.log_interval = task.agent.num_steps_per_env
     runner = StandUpRunner(env, cfg, log_dir=None, device=str(env.device))
     runner.learn(1)  # warm-up
     sync(env.device)

@@ -11,7 +11,7 @@ also how far the root moved to put the centre of mass over both feet),
 what holds the corrected reference up (frames touching the floor with nothing, or the hands alone)
 and how long its centre of mass is outside the feet's support while only the feet touch.
 ``--slow`` plays [START, END] [s] of the corrected clip FACTOR times slower
-(:func:`standup.motion.timing.slow_segment`), for example a fast rise.
+(:func:`standup.motion.authoring.timing.slow_segment`), for example a fast rise.
 """
 
 from __future__ import annotations
@@ -24,9 +24,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from standup.motion import read_bones_csv  # noqa: E402
 from standup.motion.bones import HEIGHT_MODES, default_model  # noqa: E402
-from standup.motion.checks import feet_balance, floor_support, format_balance, format_support  # noqa: E402
-from standup.motion.retarget import format_balance_fix, format_lift  # noqa: E402
-from standup.motion.timing import slow_segment  # noqa: E402
+from standup.motion.authoring.checks import feet_balance, floor_support, format_balance, format_support  # noqa: E402
+from standup.motion.authoring.retarget import format_balance_fix, format_lift  # noqa: E402
+from standup.motion.authoring.timing import slow_segment  # noqa: E402
 
 HANDS_ONLY_HINT_S = 0.25  # [s] a longer hands-only stretch prints a hint to use --height body
 

@@ -45,7 +45,7 @@ def parse(argv=None):
 
 def main(argv=None):
     args = parse(argv)
-    from standup.eval import droptest as D
+    from standup.sim import droptest as D
     from standup.sim import floor as F
 
     floors = [F.hard(), F.soft()]

@@ -23,9 +23,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from standup.motion import read_bones_csv  # noqa: E402
 from standup.motion.bones import default_model  # noqa: E402
-from standup.motion.checks import format_pd, kinematic_report, pd_tracking  # noqa: E402
+from standup.motion.authoring.checks import format_pd, kinematic_report, pd_tracking  # noqa: E402
 from standup.motion.kinematics import quat_to_euler_xyz  # noqa: E402
-from standup.motion.synth import SHIPPED, make_motion_file  # noqa: E402
+from standup.motion.authoring.synth import SHIPPED, make_motion_file  # noqa: E402
 from standup.paths import MOTIONS  # noqa: E402
 
 

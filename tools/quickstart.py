@@ -48,7 +48,7 @@ def main(argv=None):
         sh("tools/train.py", *run_args(soft, "task=g1_soft", f"init_checkpoint={hard}"))
         sh("tools/play.py", f"checkpoint={soft}", f"out={out / 'play_soft'}")
     else:
-        from standup.eval.play_job import DEFAULT_POLICY
+        from standup.jobs.play import DEFAULT_POLICY
 
         if DEFAULT_POLICY.exists():
             print("[quickstart] no CUDA GPU: replaying the shipped g1_soft policy on the CPU "

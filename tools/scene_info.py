@@ -5,7 +5,7 @@
 Prints ``standup.sim.scene.summary`` of the robot scene, the number of active contacts (total and
 with the floor) in the ``fallen`` and ``stand`` keyframes after settling 1 s on CPU MuJoCo with PD
 holding the keyframe's joint angles (stand: root pinned to a vertical slide, see
-standup.eval.droptest, since a fixed PD pose tips over after ~1.2 s), and the drop-test tables
+standup.sim.droptest, since a fixed PD pose tips over after ~1.2 s), and the drop-test tables
 for hard and soft. Takes a few seconds.
 """
 
@@ -21,7 +21,7 @@ def settled_contacts(floor, key: str, duration: float = 1.0) -> dict:
     """Contacts after ``duration`` s in keyframe ``key`` with PD holding the pose."""
     import mujoco
 
-    from standup.eval import droptest as D
+    from standup.sim import droptest as D
     from standup.sim import scene
 
     if key == "stand":
@@ -48,7 +48,7 @@ def main(argv=None):
         print(__doc__)
         return
     opts = dict(a.split("=", 1) for a in argv if "=" in a)
-    from standup.eval import droptest as D
+    from standup.sim import droptest as D
     from standup.sim import floor as F
     from standup.sim import scene
 

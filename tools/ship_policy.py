@@ -28,7 +28,7 @@ def main(argv=None):
     p.add_argument("--no-export", dest="export", action="store_false", help="skip policies/exported/<name>/")
     a = p.parse_args(argv)
 
-    from standup.training import latest_checkpoint, strip_checkpoint
+    from standup.jobs.training import latest_checkpoint, strip_checkpoint
 
     src = latest_checkpoint(a.checkpoint) if a.checkpoint.is_dir() else a.checkpoint
     if not src.exists():

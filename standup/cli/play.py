@@ -18,7 +18,7 @@ import difflib
 import inspect
 import sys
 
-# what each key of standup.eval.play_job.run means (--help prints them with their defaults)
+# what each key of standup.jobs.play.run means (--help prints them with their defaults)
 KEYS = {
     "checkpoint": "run folder, model_<iter>.pt, shipped policies/<name>.pt, or none (PD tracks the reference)",
     "out": "output folder (default logs/play/<checkpoint>_<floor>_<time>)",
@@ -43,14 +43,14 @@ KEYS = {
 
 
 def known_keys() -> list[str]:
-    from standup.eval.play_job import run
+    from standup.jobs.play import run
 
     params = [p for p, v in inspect.signature(run).parameters.items() if v.kind is not v.VAR_KEYWORD]
     return params + ["floor", "motion"]
 
 
 def usage() -> str:
-    from standup.eval.play_job import run
+    from standup.jobs.play import run
 
     defaults = {p: v.default for p, v in inspect.signature(run).parameters.items()}
     rows = [f"  {k:13s} {KEYS.get(k, '')}" + (f" (default: {defaults[k]})" if defaults.get(k) not in (None, inspect._empty) else "")
@@ -98,7 +98,7 @@ def main(argv=None):
         print(usage())
         return 0
     flat = parse(argv)
-    from standup.eval.play_job import run
+    from standup.jobs.play import run
 
     run(**flat)
     return 0

@@ -18,7 +18,7 @@ from standup.paths import CONF
 
 @hydra.main(config_path=str(CONF), config_name="config", version_base="1.3")
 def _train(cfg: DictConfig) -> None:
-    from standup.train_job import run
+    from standup.jobs.train import run
 
     run(cfg)
 

@@ -88,7 +88,7 @@ def probe_observations(actor, n: int = 32, seed: int = 0) -> np.ndarray:
 def export(checkpoint: str | Path | None, out: str | Path | None = None, overrides: dict | None = None) -> dict:
     """Export a checkpoint (run folder, model_<iter>.pt or shipped .pt; None: the shipped g1_soft policy).
     Returns the written spec; ``out`` defaults to ``<checkpoint stem>_export/`` beside it."""
-    from standup.eval.play_job import build_task, checkpoint_and_config
+    from standup.jobs.play import build_task, checkpoint_and_config
     from standup.motion import load_motion, resolve_motion_path
     from standup.sim.scene import build_model
 

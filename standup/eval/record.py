@@ -27,6 +27,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from standup.sim.contacts import contact_stats_from_mjdata, contact_stats_from_warp  # noqa: F401 (re-exported)
+
 STEP_FIELDS = (  # name -> per-world trailing shape
     ("qpos", (36,)), ("qvel", (35,)), ("ref_qpos", (36,)), ("ctrl", (29,)), ("torque", (29,)),
     ("pelvis_height", ()), ("uprightness", ()), ("foot_pos", (2, 3)), ("foot_vel", (2, 3)),
@@ -53,31 +55,6 @@ def uprightness_from_xmat(xmat) -> np.ndarray:
     x = np.asarray(xmat, dtype=np.float64)
     zz = x[..., 8] if x.shape[-1] == 9 else x[..., 2, 2]
     return np.clip((zz + 1.0) / 2.0, 0.0, 1.0)
-
-
-# -- contact statistics ---------------------------------------------------------------------------
-def contact_stats_from_warp(sim, floor_geom: int):
-    """(max_penetration [N] m >= 0, count [N] int64) of the active floor contacts of a WarpSim.
-
-    Torch scatter ops over the whole contact buffer: a slot counts when its index < nacon and one
-    of its geoms is ``floor_geom``; penetration = max(0, -dist). Stays on the sim's device.
-    """
-    import torch
-
-    n = sim.num_worlds
-    geom = sim.contact_geom
-    mask = sim.active_contacts() & ((geom[:, 0] == floor_geom) | (geom[:, 1] == floor_geom))
-    world = sim.contact_world.long().clamp(0, n - 1)
-    pen = torch.where(mask, (-sim.contact_dist).clamp(min=0.0), torch.zeros_like(sim.contact_dist))
-    max_pen = torch.zeros(n, dtype=pen.dtype, device=pen.device).scatter_reduce_(0, world, pen, "amax", include_self=True)
-    count = torch.zeros(n, dtype=torch.int64, device=pen.device).index_add_(0, world, mask.long())
-    return max_pen, count
-
-
-def contact_stats_from_mjdata(m: mujoco.MjModel, d: mujoco.MjData, floor_geom: int):
-    """(max_penetration [1] m >= 0, count [1]) of the floor contacts of plain MuJoCo data."""
-    pens = [max(0.0, -d.contact[i].dist) for i in range(d.ncon) if floor_geom in d.contact[i].geom]
-    return np.array([max(pens, default=0.0)]), np.array([len(pens)], dtype=np.int64)
 
 
 # -- one step's observables -----------------------------------------------------------------------

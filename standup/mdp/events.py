@@ -31,14 +31,14 @@ def reset_to_reference(env, mask: torch.Tensor, start_frames: int = 6, first_fra
 
 
 @register("event")
-def joint_position_noise(env, mask: torch.Tensor, std: float = 0.005):
+def joint_position_noise(env, mask: torch.Tensor, std: float):
     """Gaussian noise N(0, std^2) [rad] on the joint positions (every qpos after the free root's 7)."""
     if std > 0:
         env.reset_qpos[:, 7:] += std * torch.randn_like(env.reset_qpos[:, 7:])
 
 
 @register("event")
-def velocity_noise(env, mask: torch.Tensor, std: float = 0.005):
+def velocity_noise(env, mask: torch.Tensor, std: float):
     """Gaussian noise N(0, std^2) on every generalised velocity (root and joints)."""
     if std > 0:
         env.reset_qvel += std * torch.randn_like(env.reset_qvel)

@@ -10,8 +10,8 @@ order, joint-limit check (clip within ``limit_margin_deg``, error beyond), first
 the model's ``fallen`` keyframe (position and a world-frame rotation offset), then a per-frame
 height correction computed by forward kinematics of the collision geoms (see
 :func:`height_offsets`); with ``height="body"`` the hands are then lifted out of the floor by their
-arms (:func:`standup.motion.retarget.lift_hands`), with ``height="balanced"`` also the centre of mass
-moved over both feet (:func:`standup.motion.retarget.balance_com`).
+arms (:func:`standup.motion.authoring.retarget.lift_hands`), with ``height="balanced"`` also the centre of mass
+moved over both feet (:func:`standup.motion.authoring.retarget.balance_com`).
 """
 
 from __future__ import annotations
@@ -29,7 +29,6 @@ import numpy as np
 from standup.motion.kinematics import (euler_xyz_to_quat, floor_clearance, hand_geoms, quat_conj, quat_mul,
                                        quat_to_euler_xyz, quat_to_mat, robot_collision_geoms)
 from standup.motion.motion import MIN_FRAMES, Motion, MotionFormatError
-from standup.motion.retarget import balance_com, lift_hands
 from standup.motion.root_checks import check_root_spikes, check_root_units
 
 FPS = 120.0
@@ -204,7 +203,7 @@ def height_offsets(lowest: np.ndarray, mode: str = "ground") -> np.ndarray:
         :func:`read_bones_csv` then lifts such a hand onto the floor by its arm.
     ``balanced``: ``body``, then where both feet alone touch the floor the root is shifted
         horizontally (legs by IK onto the clip's foot poses) until the centre of mass is 2 cm
-        inside their support (:func:`standup.motion.retarget.balance_com`).
+        inside their support (:func:`standup.motion.authoring.retarget.balance_com`).
     ``lift``: dz = max(0, -lowest): raise only the frames that penetrate, by just enough.
     ``constant``: one offset, max(0, -min lowest), for the whole clip.
     ``none``: no correction (for inspection).
@@ -266,6 +265,8 @@ def read_bones_csv(path: str | Path, model: mujoco.MjModel | None = None, fps: f
     qpos[:, 2] += dz
     hands = balance = None
     if height in ("body", "balanced"):
+        from standup.motion.authoring.retarget import balance_com, lift_hands  # re-targeting fixes, only when asked
+
         qpos, hands = lift_hands(model, qpos)
     if height == "balanced":
         qpos, balance = balance_com(model, qpos, rate)

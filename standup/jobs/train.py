@@ -12,7 +12,7 @@ from standup.checkpoint import latest_checkpoint, latest_readable_checkpoint, re
 from standup.config import TaskCfg
 from standup.paths import POLICIES
 from standup.run_dir import RUN_CONFIG, choose_log_dir
-from standup.training import StandUpRunner, dist_info, rsl_rl_cfg
+from standup.jobs.training import StandUpRunner, dist_info, rsl_rl_cfg
 from standup.validate import validate
 
 TASK_KEYS = ("task_name", "env", "agent", "init_checkpoint")
@@ -115,9 +115,8 @@ def run(cfg: DictConfig) -> Path:
     else:
         print(f"[standup] rank {rank}/{world}: stepping its own worlds; rank 0 logs and writes checkpoints", flush=True)
 
-    env = StandUpEnv(task.env, num_envs=agent.num_envs, device=device)
-    env.log_interval = agent.num_steps_per_env
-    env.training_horizon = agent.max_iterations * agent.num_steps_per_env
+    env = StandUpEnv(task.env, num_envs=agent.num_envs, device=device, log_interval=agent.num_steps_per_env,
+                     training_horizon=agent.max_iterations * agent.num_steps_per_env)
     print(f"[standup] task={task.task_name} device={env.device} worlds={env.num_envs} floor={task.env.floor.name} "
           f"motion={env.motion.source} ({env.num_frames} frames, {env.motion.duration:.2f} s) "
           f"episode={env.max_episode_length} steps of {env.dt * 1000:.0f} ms", flush=True)

@@ -4,7 +4,7 @@ Units: lengths [m], times [s], angles in the YAML [deg] (radians inside). The *h
 has x = the direction the robot faces once standing (from the head to the feet while lying),
 y = its left, z = up; ``heading_deg`` is the world yaw of H's x axis.
 
-1. Key poses (``standup.motion.keyposes``). ``keyframe: fallen`` is the model's keyframe
+1. Key poses (``standup.motion.authoring.keyposes``). ``keyframe: fallen`` is the model's keyframe
    verbatim. A *floor* pose (sitting) takes its joint angles from the YAML and solves the
    variables in ``solve`` (root_z, root_pitch, or a joint such as ``shoulder_pitch`` = both sides)
    by Gauss-Newton on forward kinematics so that every group in ``contacts`` touches the floor
@@ -34,7 +34,7 @@ import numpy as np
 import yaml
 
 from standup.motion.bones import default_model, write_bones_csv
-from standup.motion.keyposes import LEGS, Ctx, blend_targets, joint_var_index, leg_ik, smootherstep, solve_keyposes
+from standup.motion.authoring.keyposes import LEGS, Ctx, blend_targets, joint_var_index, leg_ik, smootherstep, solve_keyposes
 from standup.motion.kinematics import slerp
 
 LIMB_FIXES = (("arms", "elbow"), ("legs", "hip_pitch"))

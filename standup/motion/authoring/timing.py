@@ -14,7 +14,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from standup.motion.keyposes import smootherstep
+from standup.motion.authoring.keyposes import smootherstep
 from standup.motion.kinematics import slerp
 from standup.motion.motion import Motion
 

@@ -35,7 +35,7 @@ def checkpoint_and_config(checkpoint: str | None) -> tuple[Path, Path]:
 def build_task(cfg_path: Path | None, overrides: dict, task_name: str = "g1_soft"):
     """The training-time TaskCfg (or, without a checkpoint, the named task) with play overrides
     (floor=, motion=, any env.* key)."""
-    from standup.train_job import to_task
+    from standup.jobs.train import to_task
 
     unknown = [k for k in overrides if k not in ("motion", "floor") and not k.startswith("env.")]
     if unknown:
@@ -84,7 +84,7 @@ def set_reset_noise(task, noise_q: float, noise_qd: float, start_frames: int, fi
 
 def load_policy(env, task, saved: dict):
     """The inference policy of a checkpoint dict (read weights-only by :func:`load_checkpoint`)."""
-    from standup.training import StandUpRunner, rsl_rl_cfg
+    from standup.jobs.training import StandUpRunner, rsl_rl_cfg
 
     runner = StandUpRunner(env, rsl_rl_cfg(task.agent), log_dir=None, device=str(env.device))
     runner.load_dict(saved, load_cfg={"actor": True})  # shipped (optimiser-free) files too
@@ -133,7 +133,9 @@ def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", nois
     if noise == "none":
         q, qd, frames = 0.0, 0.0, 1
     elif noise == "train":  # the strongest training reset noise (end of the soft curriculum)
-        q, qd, frames = 0.030, 0.100, 6
+        from standup.tasks.mdp_tables import RESET_NOISE_STD_END
+
+        q, qd, frames = RESET_NOISE_STD_END["joint"], RESET_NOISE_STD_END["velocity"], 6
     else:
         raise ValueError(f"noise must be 'none' or 'train' (or give noise_q=, noise_qd=), got {noise!r}")
     q = q if noise_q is None else float(noise_q)

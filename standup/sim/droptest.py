@@ -176,7 +176,7 @@ def drop_sphere(floor: FloorCfg, sphere: SphereCfg = SphereCfg(), duration: floa
 
 
 def _simulate_warp(m, floor_geom: int, duration: float, device):
-    from standup.eval.record import contact_stats_from_warp
+    from standup.sim.contacts import contact_stats_from_warp
     from standup.sim.warp_sim import WarpSim
 
     sim = WarpSim(m, 1, device=device, nconmax=8, njmax=32)

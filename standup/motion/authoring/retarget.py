@@ -21,8 +21,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from standup.motion.checks import feet_support
-from standup.motion.keyposes import LEGS, Ctx, foot_poses, leg_ik
+from standup.motion.authoring.checks import feet_support
+from standup.motion.authoring.keyposes import LEGS, Ctx, foot_poses, leg_ik
 from standup.motion.kinematics import geom_lowest_z, hand_geoms, robot_collision_geoms
 
 ARM_JOINTS = ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow")  # moved to lift a hand
