@@ -14,25 +14,12 @@ import numpy as np
 import pytest
 
 from standup.motion import Motion, MotionFormatError, load_motion, read_bones_csv
-from standup.motion.bones import default_model
 from standup.motion.kinematics import floor_clearance
 from standup.paths import ROOT, SHARED_REFERENCE
 from standup.sim.scene import RobotIndex
 
 REAL = SHARED_REFERENCE / "stand_up_lying_R_002__A475_new.csv"
 needs_real = pytest.mark.skipif(not REAL.is_file(), reason=f"{REAL} not present")
-
-
-@pytest.fixture(scope="module")
-def model():
-    return default_model()
-
-
-@pytest.fixture(scope="module")
-def real(model):
-    if not REAL.is_file():
-        pytest.skip(f"{REAL} not present")
-    return read_bones_csv(REAL, model)
 
 
 # ---------------------------------------------------------------- floor support of a reference

@@ -23,11 +23,6 @@ IDS = [f.removesuffix(".csv") for _, f in SHIPPED]
 
 
 @pytest.fixture(scope="module")
-def model():
-    return default_model()
-
-
-@pytest.fixture(scope="module")
 def idx(model):
     return RobotIndex.from_model(model)
 

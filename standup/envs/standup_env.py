@@ -78,6 +78,9 @@ class StandUpEnv(ManagerBasedRLEnv):
         """The reference joint positions the last action was added to."""
         return self.action_manager.get_term(JOINT_POS).target
 
+    ctrl_low = property(lambda self: self.action_manager.get_term(JOINT_POS).low)  # the joint limits q_cmd is clipped to
+    ctrl_high = property(lambda self: self.action_manager.get_term(JOINT_POS).high)
+
     @cached_property
     def stand_qpos(self) -> torch.Tensor:
         """q_stand: the robot's ``stand`` keyframe (h_stand = its root height)."""

@@ -1,9 +1,9 @@
 """Rollout recording: a plain container of numpy arrays that a policy rollout fills step by step.
 
-Typical loop (tools/play.py)::
+Typical loop (``standup.jobs.play.rollout``)::
 
-    rec = Recorder(env.num_envs, env.step_dt, stand_height, env.robot_index, floor=cfg.floor,
-                   num_ref_frames=motion.num_frames, motion_duration=motion.duration)
+    rec = Recorder(env.num_envs, env.dt, float(env.stand_qpos[2]), env.robot, floor=env.cfg.floor,
+                   num_ref_frames=env.num_frames, motion_duration=env.motion.duration)
     obs = env.reset()
     rec.add_sim(env.sim, ref_qpos=env.ref_qpos, phase=env.phase)          # t = 0, initial state
     for _ in range(env.max_episode_length):
@@ -16,7 +16,8 @@ Record the state before an auto-reset overwrites it (or disable auto-reset while
 metrics ignore every step after a world's first termination.
 
 Units: SI throughout (s, m, m/s, rad, N m); penetration in metres (positive = into the floor).
-Arrays are stored as float32 (state) to keep T x N x 36 rollouts small.
+Arrays are stored as float32 (state) to keep T x N x nq rollouts small. Sizes (nq, nv, nu, feet) are
+the model's, read from the arrays recorded.
 """
 
 from __future__ import annotations
@@ -29,9 +30,9 @@ import numpy as np
 
 from standup.sim.contacts import contact_stats_from_mjdata, contact_stats_from_warp  # noqa: F401 (re-exported)
 
-STEP_FIELDS = (  # name -> per-world trailing shape
-    ("qpos", (36,)), ("qvel", (35,)), ("ref_qpos", (36,)), ("ctrl", (29,)), ("torque", (29,)),
-    ("pelvis_height", ()), ("uprightness", ()), ("foot_pos", (2, 3)), ("foot_vel", (2, 3)),
+STEP_FIELDS = (  # name -> per-world trailing shape, in the model's sizes (nq, nv, nu, feet)
+    ("qpos", ("nq",)), ("qvel", ("nv",)), ("ref_qpos", ("nq",)), ("ctrl", ("nu",)), ("torque", ("nu",)),
+    ("pelvis_height", ()), ("uprightness", ()), ("foot_pos", ("feet", 3)), ("foot_vel", ("feet", 3)),
     ("max_penetration", ()), ("contact_count", ()), ("terminated", ()), ("phase", ()),
 )
 
@@ -72,7 +73,7 @@ def frame_from_mjdata(m: mujoco.MjModel, d: mujoco.MjData, idx) -> dict:
     actuatorfrcrange clamp; ``actuator_force`` is the unclamped PD output and can exceed the limits).
     """
     feet = list(idx.foot_bodies)
-    vel = np.zeros((2, 6))
+    vel = np.zeros((len(feet), 6))
     for k, b in enumerate(feet):  # world-frame (rot, lin) at the body origin
         mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, b, vel[k], 0)
     pen, cnt = contact_stats_from_mjdata(m, d, idx.floor_geom)
@@ -113,32 +114,43 @@ class Rollout:
     """T recorded policy steps of N worlds. Per-step arrays have shape (T, N, ...)."""
 
     t: np.ndarray  # (T,) s since episode start
-    qpos: np.ndarray  # (T, N, 36)
-    qvel: np.ndarray  # (T, N, 35)
-    ref_qpos: np.ndarray  # (T, N, 36) reference at the same step (NaN if not given)
-    ctrl: np.ndarray  # (T, N, 29) commanded joint positions [rad]
-    torque: np.ndarray  # (T, N, 29) applied actuator torque at the joints (qfrc_actuator) [N m]
+    qpos: np.ndarray  # (T, N, nq)
+    qvel: np.ndarray  # (T, N, nv)
+    ref_qpos: np.ndarray  # (T, N, nq) reference at the same step (NaN if not given)
+    ctrl: np.ndarray  # (T, N, nu) commanded joint positions [rad]
+    torque: np.ndarray  # (T, N, nu) applied actuator torque at the joints (qfrc_actuator) [N m]
     pelvis_height: np.ndarray  # (T, N) m
     uprightness: np.ndarray  # (T, N) in [0, 1]
-    foot_pos: np.ndarray  # (T, N, 2, 3) m, ankle-roll body origins (left, right)
-    foot_vel: np.ndarray  # (T, N, 2, 3) m/s, world linear velocity of the same
+    foot_pos: np.ndarray  # (T, N, feet, 3) m, foot body origins (env.robot.foot_bodies; the G1: ankle-roll links)
+    foot_vel: np.ndarray  # (T, N, feet, 3) m/s, world linear velocity of the same
     max_penetration: np.ndarray  # (T, N) m, largest floor-contact penetration
     contact_count: np.ndarray  # (T, N) active floor contacts
     terminated: np.ndarray  # (T, N) bool, failure termination at that step
     phase: np.ndarray  # (T, N) motion phase in [0, 1] (NaN if not given)
     dt: float = 1 / 60  # s per recorded step
-    stand_height: float = 0.794  # m, standing pelvis-height target h_stand
+    stand_height: float = float("nan")  # m, h_stand: root height of the robot's stand keyframe (the G1: 0.782)
     num_ref_frames: int = 0
     motion_duration: float = float("nan")  # s, reference motion only
     stand_interval: float = 2.0  # s of standing appended to the motion (paper)
     floor_name: str = ""
     floor_solref: np.ndarray = field(default_factory=lambda: np.full(2, np.nan))
     floor_solimp: np.ndarray = field(default_factory=lambda: np.full(5, np.nan))
-    joint_names: np.ndarray = field(default_factory=lambda: np.array([], dtype=str))  # (29,)
-    torque_limit: np.ndarray = field(default_factory=lambda: np.full(29, np.nan))  # (29,) N m
-    qpos_adr: np.ndarray = field(default_factory=lambda: np.arange(7, 36))  # actuated joints in qpos
-    dof_adr: np.ndarray = field(default_factory=lambda: np.arange(6, 35))  # ... and in qvel
+    joint_names: np.ndarray = field(default_factory=lambda: np.array([], dtype=str))  # (nu,)
+    torque_limit: np.ndarray | None = None  # (nu,) N m (None: NaN)
+    qpos_adr: np.ndarray | None = None  # actuated joints in qpos (None: the last nu, after a free root)
+    dof_adr: np.ndarray | None = None  # ... and in qvel (None: the last nu)
     label: str = ""
+
+    def __post_init__(self):
+        nu = np.shape(self.ctrl)[-1]
+        if self.torque_limit is None:
+            self.torque_limit = np.full(nu, np.nan)
+        if self.qpos_adr is None:
+            nq = np.shape(self.qpos)[-1]
+            self.qpos_adr = np.arange(nq - nu, nq)
+        if self.dof_adr is None:
+            nv = np.shape(self.qvel)[-1]
+            self.dof_adr = np.arange(nv - nu, nv)
 
     @property
     def num_steps(self) -> int:
@@ -221,13 +233,16 @@ class Recorder:
             a["pelvis_height"] = a["qpos"][:, 2]
         if "uprightness" not in a:
             a["uprightness"] = uprightness_from_quat(a["qpos"][:, 3:7])
-        a.setdefault("ref_qpos", np.full((n, 36), np.nan))
+        nq = a["qpos"].shape[-1]
+        a.setdefault("ref_qpos", np.full((n, nq), np.nan))
         a.setdefault("phase", np.full(n, np.nan))
         a.setdefault("terminated", np.zeros(n, bool))
+        missing = [name for name, _ in STEP_FIELDS if name not in a]
+        if missing:
+            raise KeyError(f"Recorder.add needs {missing[0]!r}")
+        sizes = {"nq": nq, "nv": a["qvel"].shape[-1], "nu": a["ctrl"].shape[-1], "feet": a["foot_pos"].shape[-2]}
         for name, shape in STEP_FIELDS:
-            if name not in a:
-                raise KeyError(f"Recorder.add needs {name!r}")
-            v = np.broadcast_to(a[name], (n, *shape))
+            v = np.broadcast_to(a[name], (n, *(sizes.get(d, d) for d in shape)))
             dtype = bool if name == "terminated" else (np.int32 if name == "contact_count" else np.float32)
             self._steps[name].append(np.array(v, dtype=dtype))
         self._t.append(len(self._t) * self.dt if t is None else float(t))
