@@ -44,11 +44,12 @@ def check_at_least(value, minimum, key: str, why: str) -> None:
 
 
 def validate_env(env, prefix: str = "env") -> None:
-    """EnvCfg: floor contact numbers, action scale, reward scale, every term's weight and numeric params,
+    """EnvCfg (or the generic ManagerBasedRLEnvCfg): floor contact numbers, action scale, reward scale, every term's weight and numeric params,
     and contact buffers large enough for the robot."""
     for name in ("solref", "solimp", "friction"):
         check_finite(list(getattr(env.floor, name)), f"{prefix}.floor.{name}")
-    check_finite(env.action_scale, f"{prefix}.action_scale")
+    if hasattr(env, "action_scale"):  # the stand-up EnvCfg's residual scale
+        check_finite(env.action_scale, f"{prefix}.action_scale")
     rs = env.reward_scale
     if rs is not None and not (isinstance(rs, Real) and math.isfinite(rs) and rs > 0):
         raise ConfigValueError(f"{prefix}.reward_scale must be a positive number or null (= the policy dt), got {rs!r}")

@@ -263,3 +263,14 @@ def test_robot_cfg_names_are_checked():
     for field, bad in (("pelvis_body", "hips"), ("stand_key", "standing"), ("floor_geom", "ground")):
         with pytest.raises(KeyError, match=f"no (body|keyframe|geom) named '{bad}'"):
             RobotIndex.from_model(m, RobotCfg(**{field: bad}))
+
+
+def test_log_interval_and_training_horizon_are_constructor_arguments():
+    """The log flush (the trainer's: once an iteration) is separate from the overflow-check interval."""
+    task = tasks.make_task("g1_hard")
+    e = StandUpEnv(task.env, num_envs=1, device="cpu", log_interval=3, training_horizon=6)
+    assert e.overflow_check_interval == task.env.sim.overflow_check_interval != e.log_interval
+    logs = [("log" in e.step(torch.zeros(1, e.num_actions))[3]) for _ in range(6)]
+    assert logs == [False, False, True, False, False, True]
+    assert e.training_progress() == 1.0
+    assert e.command_manager.get_term("motion").episode_steps == e.max_episode_length

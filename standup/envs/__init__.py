@@ -1,1 +1,1 @@
-"""Environments: the stand-up task composed from the scene, the reference motion and the managers."""
+"""Environments: the generic manager-based env (``manager_based_rl_env``) and the stand-up task on it (``standup_env``)."""
