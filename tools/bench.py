@@ -3,6 +3,13 @@ with single-thread CPU MuJoCo as the baseline. Prints one Markdown table.
 
   python tools/bench.py                              # GPU: 1024 4096 8192 16384 worlds, hard + soft
   python tools/bench.py --worlds 8 --steps 5 --train-worlds 8 --train-iters 1   # CPU smoke
+  python tools/bench.py --worlds --train-worlds 8192 --profile events --kernel-cache  # training only
+
+After the throughput table: end-to-end PPO at --train-worlds (rsl_rl's logger working as in a training
+run, with a null writer), its ratio to raw MuJoCo Warp on the same model, world count and process, and
+a table of where an iteration's time goes (section timers wrapped around the env's and runner's
+methods in this process only, see standup/profiling.py). --kernel-cache adds the first env build's
+cost with a cold and a warm Warp kernel cache.
 """
 
 from __future__ import annotations
@@ -83,25 +90,134 @@ def bench_env(task_name, n, steps, device, floor_name, motion="default"):
     return n * steps / dt, env
 
 
-def bench_train(n, iters, device, motion="default"):
-    """End-to-end PPO (collection + update) policy steps/s at ``n`` worlds, g1_hard."""
+class _NullWriter:
+    """Stands in for the tensorboard/jsonl writer: rsl_rl's logger then does its production per-step and
+    per-iteration work (episode bookkeeping, host copies, the console block) without writing files."""
+
+    def add_scalar(self, *args, **kwargs):
+        pass
+
+
+def production_logging(runner):
+    """Make ``runner.learn`` log as a training run does (writer set, rank 0) but save no checkpoints."""
+    logger = runner.logger
+    logger.init_logging_writer = lambda: setattr(logger, "writer", _NullWriter())
+    logger.log_dir = "bench-no-checkpoints"  # only joined into the (skipped) checkpoint paths
+    runner.save = lambda *args, **kwargs: None
+
+
+TRAIN_SECTIONS = (  # (object path from (runner, env), attribute, row) in the table's order
+    ("env.sim", "step", "physics (env.sim.step)"),
+    ("env.observation_manager", "compute", "observation terms"),
+    ("env.reward_manager", "compute", "reward terms"),
+    ("env.termination_manager", "compute", "termination terms"),
+    ("env", "_reset", "resets (event manager + masked writes)"),
+    ("env.event_manager", "apply_interval", "interval events"),
+    ("env", "_accumulate_log", "episode sums for the log"),
+    ("env", "step", "env.step: rest (actions, reference, extras)"),
+    ("env", "_flush_log", "env log flush (every log_interval)"),
+    ("env.sim", "check_overflow", "overflow check (every log_interval)"),
+    ("runner.alg", "act", "policy + value forward (alg.act)"),
+    ("runner.alg", "process_env_step", "rollout storage (alg.process_env_step)"),
+    ("opr", "check_nan", "rsl_rl check_nan (per step)"),
+    ("runner.logger", "process_env_step", "rsl_rl logger, per step"),
+    ("runner.alg", "compute_returns", "returns + advantages"),
+    ("alg_class", "update", "PPO update (alg.update)"),
+    ("FiniteGuard", "check", "NaN guard on losses (per iteration)"),
+    ("runner.logger", "log", "rsl_rl logger, per iteration (+ console)"),
+    ("runner", "learn", "rsl_rl loop: rest"),
+)
+
+
+def wrap_training(prof, runner, env) -> None:
+    """Time the training loop's parts by wrapping the live objects' methods (this process only;
+    ``prof.restore()`` undoes it). The PPO update and the NaN guard are wrapped on their classes:
+    StandUpRunner.learn rebinds ``alg.update`` on the instance."""
+    import rsl_rl.runners.on_policy_runner as opr
+
+    from standup.training import FiniteGuard
+
+    roots = {"env": env, "runner": runner, "opr": opr, "alg_class": type(runner.alg), "FiniteGuard": FiniteGuard}
+    for path, attr, row in TRAIN_SECTIONS:
+        head, *rest = path.split(".")
+        obj = roots[head]
+        for part in rest:
+            obj = getattr(obj, part, None)
+        prof.wrap(obj, attr, row)
+    prof.count_syncs()
+
+
+def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=100, logging=True):
+    """End-to-end PPO (collection + update) at ``n`` worlds, g1_hard, and in the same process the raw
+    MuJoCo Warp rate of the same model and world count. Then, if ``profile`` is not "off", the same
+    number of iterations again with section timers: returns (result dict, Profiler or None)."""
+    import contextlib
+    import io
+
     from standup import tasks
     from standup.envs.standup_env import StandUpEnv
+    from standup.profiling import Profiler
     from standup.training import StandUpRunner, rsl_rl_cfg
 
     task = tasks.make_task("g1_hard")
     task.env.motion = motion
+    fs = task.env.sim.frame_skip
     env = StandUpEnv(task.env, num_envs=n, device=device)
+    raw, _, _ = bench_raw(env.mj_model, n, raw_steps, device, frame_skip=fs)
     cfg = rsl_rl_cfg(task.agent)
     env.log_interval = task.agent.num_steps_per_env
-    runner = StandUpRunner(env, cfg, log_dir=None, device=str(env.device))
-    runner.learn(1)  # warm-up
+    quiet = io.StringIO()
+    with contextlib.redirect_stdout(quiet):
+        runner = StandUpRunner(env, cfg, log_dir=None, device=str(env.device))
+        if logging:
+            production_logging(runner)
+        runner.learn(1)  # warm-up
     sync(env.device)
     t = time.perf_counter()
-    runner.learn(iters)
+    with contextlib.redirect_stdout(quiet):
+        runner.learn(iters)
     sync(env.device)
     dt = time.perf_counter() - t
-    return n * task.agent.num_steps_per_env * iters / dt
+    steps = n * task.agent.num_steps_per_env * iters
+    out = {"worlds": n, "iters": iters, "frame_skip": fs, "steps_per_s": steps / dt, "raw": raw,
+           "iter_ms": 1e3 * dt / iters, "logging": logging}
+    prof = None
+    if profile != "off":
+        mode = ("sync" if str(env.device).startswith("cuda") else "wall") if profile == "auto" else profile
+        prof = Profiler(env.device, mode)
+        wrap_training(prof, runner, env)
+        try:
+            sync(env.device)
+            t = time.perf_counter()
+            with contextlib.redirect_stdout(quiet):
+                runner.learn(iters)
+            sync(env.device)
+            pdt = time.perf_counter() - t
+        finally:
+            prof.restore()
+        out.update(profiled_iter_ms=1e3 * pdt / iters, profile_mode=prof.mode)
+    return out, prof
+
+
+def ratio_line(r) -> str:
+    phys = r["steps_per_s"] * r["frame_skip"]
+    return (f"Training / raw physics, g1_hard, {r['worlds']} worlds, same process: {r['steps_per_s']:,.0f} policy "
+            f"steps/s x {r['frame_skip']} = {phys:,.0f} phys steps/s vs raw MuJoCo Warp {r['raw']:,.0f} phys steps/s "
+            f"= {phys / r['raw']:.2f}x (target >= 0.85x)")
+
+
+def profile_report(r, prof) -> str:
+    how = {"wall": "wall clock (CPU: every op is synchronous)",
+           "sync": "wall clock with torch.cuda.synchronize() at every section boundary -- this removes the CPU/GPU "
+                   "overlap, so the profiled iteration is slower than the unprofiled one",
+           "events": "CUDA events at every boundary (no added syncs): 'ms' = CPU wall time of the section, "
+                     "'GPU ms' = GPU-timeline time between its boundaries (idle gaps included)"}[r["profile_mode"]]
+    return (f"### Where a training iteration goes: g1_hard, {r['worlds']} worlds, {r['iters']} iterations\n\n"
+            f"Exclusive time per section (nested sections are subtracted from the one around them), timed by {how}. "
+            f"Unprofiled iteration {r['iter_ms']:.1f} ms, profiled {r['profiled_iter_ms']:.1f} ms; logging: "
+            f"{'rsl_rl logger with a null writer (as in training)' if r['logging'] else 'off (log_dir=None)'}. "
+            "Host-sync points: calls that wait for the device (.item/.cpu/.tolist/nonzero/bool()/float()...); "
+            "on CPU counted as if on a GPU.\n\n" + prof.table(r["iters"]))
 
 
 def bench_cpu_mujoco(m, seconds=2.0):
@@ -117,20 +233,83 @@ def bench_cpu_mujoco(m, seconds=2.0):
     return n / (time.perf_counter() - t)
 
 
+def first_build(n, device) -> dict:
+    """Seconds to import warp, build a g1_hard env (Warp init, model upload) and run its first step
+    (kernels compile or load from the cache, CUDA graph capture). Run in a fresh process."""
+    t0 = time.perf_counter()
+    import warp as wp
+
+    wp.init()
+    t1 = time.perf_counter()
+    from standup import tasks
+    from standup.envs.standup_env import StandUpEnv
+
+    env = StandUpEnv(tasks.make_task("g1_hard").env, num_envs=n, device=device)
+    t2 = time.perf_counter()
+    env.step(torch.zeros(n, env.num_actions, device=env.device))
+    sync(env.device)
+    t3 = time.perf_counter()
+    return {"warp_init_s": t1 - t0, "env_build_s": t2 - t1, "first_step_s": t3 - t2, "cache": wp.config.kernel_cache_dir}
+
+
+def kernel_cache_report(n, device) -> str:
+    """First-env-build cost with an empty Warp kernel cache (a fresh temp WARP_CACHE_PATH) and warm (the same
+    folder again, as the default cache is after a first run), each in a fresh process."""
+    import json
+    import subprocess
+    import tempfile
+
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="warp-cache-") as cache:
+        env = dict(__import__("os").environ, WARP_CACHE_PATH=cache)
+        for label in ("cold (empty WARP_CACHE_PATH)", "warm (same cache, second process)"):
+            t = time.perf_counter()
+            p = subprocess.run([sys.executable, __file__, "--first-build", "--train-worlds", str(n), "--device", device],
+                               env=env, capture_output=True, text=True, check=False)
+            wall = time.perf_counter() - t
+            if p.returncode != 0:
+                raise RuntimeError(f"first-build child failed ({p.returncode}):\n{p.stderr[-3000:]}")
+            r = json.loads(p.stdout.strip().splitlines()[-1])
+            rows.append((label, r, wall))
+    lines = [f"### Warp kernel cache: first env build, g1_hard, {n} worlds, device {device}\n",
+             "| cache | warp init [s] | env build [s] | first env.step [s] | process wall incl. imports [s] |",
+             "|---|---:|---:|---:|---:|"]
+    for label, r, wall in rows:
+        lines.append(f"| {label} | {r['warp_init_s']:.1f} | {r['env_build_s']:.1f} | {r['first_step_s']:.1f} | "
+                     f"{wall:.1f} |")
+    cold, warm = rows[0][2], rows[1][2]
+    lines.append(f"\nCold start costs {cold - warm:.1f} s more than warm ({cold:.1f} s vs {warm:.1f} s).")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--worlds", type=int, nargs="+", default=[1024, 4096, 8192, 16384])
+    p.add_argument("--worlds", type=int, nargs="*", default=[1024, 4096, 8192, 16384],
+                   help="world counts of the raw/env table (none: skip the table)")
     p.add_argument("--floors", nargs="+", default=["hard", "soft"])
     p.add_argument("--steps", type=int, default=100, help="policy steps timed per measurement")
     p.add_argument("--train-worlds", type=int, default=8192)
     p.add_argument("--train-iters", type=int, default=3)
+    p.add_argument("--profile", choices=["auto", "sync", "events", "off"], default="auto",
+                   help="time the training iteration's sections (auto: sync on CUDA, wall clock on CPU)")
+    p.add_argument("--no-train-logging", action="store_true",
+                   help="train with log_dir=None (rsl_rl's logger idle) instead of a null writer as in training")
+    p.add_argument("--kernel-cache", action="store_true",
+                   help="also time the first env build with a cold and a warm Warp kernel cache (2 fresh processes)")
+    p.add_argument("--first-build", action="store_true", help=argparse.SUPPRESS)  # the child of --kernel-cache
     p.add_argument("--device", default="auto")
     p.add_argument("--motion", default="default")
     a = p.parse_args(argv)
 
+    if a.first_build:
+        import json
+
+        print(json.dumps(first_build(a.train_worlds, a.device)))
+        return
+
     rows = []
     device = None
-    for fl in a.floors:
+    for fl in a.floors if a.worlds else []:
         m = scene.build_model(floor.preset(fl))
         cpu = bench_cpu_mujoco(m)
         for n in a.worlds:
@@ -141,19 +320,30 @@ def main(argv=None):
             rows.append((fl, n, raw, env_rate, env_rate * 8 / raw, c_mean, c_max, mem, cpu))
             del env
             print(f"  {fl} {n}: raw {raw:,.0f} phys/s, env {env_rate:,.0f} policy/s", flush=True)
-    train = bench_train(a.train_worlds, a.train_iters, a.device, a.motion) if a.train_iters > 0 else float("nan")
-    dev_name = torch.cuda.get_device_name() if str(device).startswith("cuda") else "cpu"
+    train = prof = None
+    if a.train_iters > 0:
+        train, prof = bench_train(a.train_worlds, a.train_iters, a.device, a.motion, a.profile, a.steps,
+                                  logging=not a.no_train_logging)
+    dev_name = torch.cuda.get_device_name() if torch.cuda.is_available() and a.device != "cpu" else "cpu"
 
     print(f"\n## standup benchmark on {dev_name} (frame skip 8, lying G1 + 0.1 rad joint noise)\n")
-    print("| floor | worlds | raw MuJoCo Warp [phys steps/s] | env [policy steps/s] | env [phys steps/s] | env / raw | contacts mean / max | GPU mem in use [GiB] (cumulative) | CPU MuJoCo 1 thread [steps/s] |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
-    for fl, n, raw, env_rate, ratio, cm, cx, mem, cpu in rows:
-        print(f"| {fl} | {n} | {raw:,.0f} | {env_rate:,.0f} | {env_rate * 8:,.0f} | {ratio:.2f} | {cm:.1f} / {cx} | {mem:.1f} | {cpu:,.0f} |")
-    raw_at = {r[1]: r[2] for r in rows if r[0] == a.floors[0]}
-    if a.train_iters > 0:
-        ref = raw_at.get(a.train_worlds, float("nan"))
-        print(f"\nEnd-to-end PPO (collection + update), g1_hard, {a.train_worlds} worlds: {train:,.0f} policy steps/s "
-              f"= {train * 8:,.0f} phys steps/s = {train * 8 / ref:.2f} x raw ({a.floors[0]} floor)")
+    if rows:
+        print("| floor | worlds | raw MuJoCo Warp [phys steps/s] | env [policy steps/s] | env [phys steps/s] | env / raw | contacts mean / max | GPU mem in use [GiB] (cumulative) | CPU MuJoCo 1 thread [steps/s] |")
+        print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+        for fl, n, raw, env_rate, ratio, cm, cx, mem, cpu in rows:
+            print(f"| {fl} | {n} | {raw:,.0f} | {env_rate:,.0f} | {env_rate * 8:,.0f} | {ratio:.2f} | {cm:.1f} / {cx} | {mem:.1f} | {cpu:,.0f} |")
+    if train is not None:
+        print(f"\nEnd-to-end PPO (collection + update), g1_hard, {a.train_worlds} worlds: {train['steps_per_s']:,.0f} "
+              f"policy steps/s ({train['iter_ms']:.1f} ms / iteration)")
+        print(ratio_line(train))
+        if prof is not None:
+            print()
+            print(profile_report(train, prof))
+            if prof.missing:
+                print(f"\n(not found, not timed: {', '.join(prof.missing)})")
+    if a.kernel_cache:
+        print()
+        print(kernel_cache_report(a.train_worlds, a.device))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,217 @@
+"""Where a training iteration's time goes: section timers wrapped around live objects' methods.
+
+For benchmarks only (``tools/bench.py``): nothing here runs unless a caller wraps methods, and
+every wrap is undone on ``restore()`` / leaving the ``with`` block. Sections nest; each one's
+*exclusive* time (its own, minus the sections running inside it) is accumulated, so the rows of
+:meth:`Profiler.rows` are disjoint and add up to the outermost sections' wall time.
+
+Clocks (``mode``):
+  * ``wall``   -- ``time.perf_counter`` (the right clock on CPU, where every op is synchronous);
+  * ``sync``   -- CUDA: ``torch.cuda.synchronize()`` at every section boundary, then wall clock.
+                  Every section then owns its GPU work, but the CPU no longer runs ahead of the
+                  GPU: a profiled iteration is slower than an unprofiled one;
+  * ``events`` -- CUDA: a ``torch.cuda.Event`` on the current stream at every boundary (no added
+                  syncs; the GPU column is GPU-timeline time between boundaries, idle gaps
+                  included) next to the CPU wall time of the same section.
+
+Host-sync points (``count_syncs()``): calls that make the host wait for the device --
+``Tensor.item/tolist/cpu/numpy/nonzero``, ``bool()/float()/int()/format()`` of a tensor and
+``torch.cuda.synchronize`` -- are counted per innermost section, with the wall time spent in them
+(on CUDA: the wait). On CPU nothing waits, so every such call on any tensor (but the result of a
+counted ``.cpu()``) is counted: what the same loop would do on a GPU, plus calls on tensors that
+would stay on the host there (e.g. the optimiser's step counters).
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from contextlib import contextmanager
+
+import torch
+
+OUTSIDE = "(outside any section)"
+_MISSING = object()
+SYNC_METHODS = ("item", "tolist", "cpu", "numpy", "nonzero", "__bool__", "__float__", "__int__", "__index__",
+                "__format__")
+
+
+class Profiler:
+    def __init__(self, device: str | torch.device = "cpu", mode: str = "wall"):
+        self.cuda = str(device).startswith("cuda")
+        if mode not in ("wall", "sync", "events"):
+            raise ValueError(f"mode must be 'wall', 'sync' or 'events', got {mode!r}")
+        self.mode = mode if self.cuda else "wall"
+        self._sync = torch.cuda.synchronize if self.cuda else (lambda: None)
+        self.order: list[str] = []            # sections in first-wrapped order (the table's order)
+        self.calls: dict[str, int] = defaultdict(int)
+        self.syncs: dict[str, int] = defaultdict(int)
+        self.sync_s: dict[str, float] = defaultdict(float)
+        self.missing: list[str] = []         # sections whose method was not found
+        self._log: list[tuple[bool, str, float, object]] = []  # (enter?, section, wall, cuda event)
+        self._stack: list[str] = []
+        self._patches: list[tuple[object, str, object]] = []
+        self._in_sync = 0
+
+    # -- sections ---------------------------------------------------------------------------------
+    def _mark(self, enter: bool, name: str):
+        ev = None
+        if self.mode == "sync":
+            self._sync()
+        elif self.mode == "events":
+            ev = torch.cuda.Event(enable_timing=True)
+            ev.record()
+        self._log.append((enter, name, time.perf_counter(), ev))
+
+    @contextmanager
+    def section(self, name: str):
+        if name not in self.order:
+            self.order.append(name)
+        self.calls[name] += 1
+        self._stack.append(name)
+        self._mark(True, name)
+        try:
+            yield
+        finally:
+            self._mark(False, name)
+            self._stack.pop()
+
+    def wrap(self, obj, attr: str, name: str, host_syncs: int = 0) -> bool:
+        """Time every call of ``obj.attr`` (an instance, a class or a module) as section ``name``;
+        ``host_syncs`` adds that many counted host-sync points per call (for syncs the torch hooks
+        cannot see, e.g. a Warp array's ``.numpy()``). False (and listed in ``missing``) if absent."""
+        if obj is None or not hasattr(obj, attr):
+            self.missing.append(name)
+            return False
+        fn = getattr(obj, attr)  # bound method, module function, or a class's plain function (self passes through)
+        prof = self
+
+        def timed(*args, **kwargs):
+            with prof.section(name):
+                if host_syncs:
+                    prof.syncs[name] += host_syncs
+                return fn(*args, **kwargs)
+
+        self._patches.append((obj, attr, vars(obj).get(attr, _MISSING)))
+        setattr(obj, attr, timed)
+        if name not in self.order:
+            self.order.append(name)
+        return True
+
+    # -- host syncs -------------------------------------------------------------------------------
+    def count_syncs(self):
+        """Count (and time) host-sync calls on tensors until ``restore()``."""
+        for m in SYNC_METHODS:
+            self._patches.append((torch.Tensor, m, vars(torch.Tensor).get(m, _MISSING)))
+            setattr(torch.Tensor, m, self._sync_hook(getattr(torch.Tensor, m)))
+        if self.cuda:
+            self._patches.append((torch.cuda, "synchronize", torch.cuda.synchronize))
+            torch.cuda.synchronize = self._sync_hook(torch.cuda.synchronize, tensor_method=False)
+
+    def _sync_hook(self, fn, tensor_method: bool = True):
+        prof = self
+
+        def hooked(*args, **kwargs):
+            if prof._in_sync or (tensor_method and (getattr(args[0], "_profiling_host", False)
+                                                     or (prof.cuda and not args[0].is_cuda))):
+                return fn(*args, **kwargs)  # nested (format -> item), or a tensor that lives on the host
+            prof._in_sync += 1
+            t = time.perf_counter()
+            try:
+                out = fn(*args, **kwargs)
+                if tensor_method and fn.__name__ == "cpu" and isinstance(out, torch.Tensor):
+                    out._profiling_host = True  # on CPU, x.cpu().numpy() is one transfer, as on a GPU
+                return out
+            finally:
+                where = prof._stack[-1] if prof._stack else OUTSIDE
+                prof.syncs[where] += 1
+                prof.sync_s[where] += time.perf_counter() - t
+                prof._in_sync -= 1
+
+        return hooked
+
+    def restore(self):
+        """Undo every wrap and hook, last first."""
+        while self._patches:
+            obj, attr, old = self._patches.pop()
+            if old is _MISSING:
+                delattr(obj, attr)
+            else:
+                setattr(obj, attr, old)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.restore()
+
+    # -- results ----------------------------------------------------------------------------------
+    def exclusive(self) -> tuple[dict[str, float], dict[str, float]]:
+        """(CPU wall, GPU) exclusive seconds per section; GPU is empty unless mode is 'events'."""
+        if self.mode == "events":
+            torch.cuda.synchronize()
+        ref = next((ev for _, _, _, ev in self._log if ev is not None), None)
+        wall: dict[str, float] = defaultdict(float)
+        gpu: dict[str, float] = defaultdict(float)
+        for clock, out in (("wall", wall), ("gpu", gpu)):
+            if clock == "gpu" and ref is None:
+                continue
+            stack: list[list] = []  # [name, start, time of the sections inside]
+            for enter, name, t, ev in self._log:
+                if clock == "gpu":
+                    t = ref.elapsed_time(ev) / 1e3
+                if enter:
+                    stack.append([name, t, 0.0])
+                    continue
+                n, t0, inner = stack.pop()
+                assert n == name, (n, name)
+                out[name] += (t - t0) - inner
+                if stack:
+                    stack[-1][2] += t - t0
+        return dict(wall), dict(gpu)
+
+    def rows(self, iterations: int) -> list[dict]:
+        """One dict per section (table order): ms per iteration (CPU wall, and GPU in 'events' mode),
+        share of the total, calls, host-sync points and their wait per iteration."""
+        wall, gpu = self.exclusive()
+        total_w, total_g = sum(wall.values()), sum(gpu.values())
+        names = [n for n in self.order if n in wall or self.syncs.get(n)]
+        if self.syncs.get(OUTSIDE):
+            names.append(OUTSIDE)
+        it = max(1, iterations)
+        out = []
+        for n in names:
+            w = wall.get(n, 0.0)
+            row = {"section": n, "ms": 1e3 * w / it, "share": 100 * w / total_w if total_w else 0.0,
+                   "calls": self.calls.get(n, 0) / it, "syncs": self.syncs.get(n, 0) / it,
+                   "sync_ms": 1e3 * self.sync_s.get(n, 0.0) / it}
+            if gpu:
+                row["gpu_ms"] = 1e3 * gpu.get(n, 0.0) / it
+                row["gpu_share"] = 100 * gpu.get(n, 0.0) / total_g if total_g else 0.0
+            out.append(row)
+        return out
+
+    def table(self, iterations: int, labels: dict[str, str] | None = None) -> str:
+        """The Markdown table of :meth:`rows`, with a total row."""
+        rows, labels = self.rows(iterations), labels or {}
+        gpu = bool(rows) and "gpu_ms" in rows[0]
+        head = "| section | ms / iteration | share % |"
+        rule = "|---|---:|---:|"
+        if gpu:
+            head += " GPU ms / iteration | GPU share % |"
+            rule += "---:|---:|"
+        head += " calls / iteration | host-sync points / iteration | host-sync wait ms / iteration |"
+        rule += "---:|---:|---:|"
+        lines = [head, rule]
+        for r in rows:
+            line = f"| {labels.get(r['section'], r['section'])} | {r['ms']:.2f} | {r['share']:.1f} |"
+            if gpu:
+                line += f" {r['gpu_ms']:.2f} | {r['gpu_share']:.1f} |"
+            line += f" {r['calls']:g} | {r['syncs']:g} | {r['sync_ms']:.2f} |"
+            lines.append(line)
+        tot = f"| **total** | {sum(r['ms'] for r in rows):.2f} | 100.0 |"
+        if gpu:
+            tot += f" {sum(r['gpu_ms'] for r in rows):.2f} | 100.0 |"
+        tot += f" | {sum(r['syncs'] for r in rows):g} | {sum(r['sync_ms'] for r in rows):.2f} |"
+        lines.append(tot)
+        return "\n".join(lines)
