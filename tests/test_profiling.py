@@ -1,0 +1,108 @@
+"""standup/profiling.py and the training split / ratio lines of tools/bench.py."""
+
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from standup.profiling import OUTSIDE, Profiler
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+class Loop:
+    def outer(self):
+        time.sleep(0.03)
+        self.inner()
+        x = torch.ones(3)
+        bool(x.any())            # 1 host-sync point
+        x.cpu().numpy()          # 1: the .cpu() transfer; .numpy() of its result is on the host already
+        f"{x.sum():.2f}"         # 1: format -> item is counted once
+
+    def inner(self):
+        time.sleep(0.01)
+        torch.zeros(1).item()    # 1
+
+
+def test_nested_sections_are_exclusive_and_add_up_to_the_wall_time():
+    loop = Loop()
+    with Profiler("cpu") as p:
+        assert p.wrap(loop, "outer", "outer") and p.wrap(Loop, "inner", "inner")
+        assert not p.wrap(loop, "absent", "nope")
+        p.count_syncs()
+        t = time.perf_counter()
+        loop.outer()
+        loop.outer()
+        wall = time.perf_counter() - t
+    rows = {r["section"]: r for r in p.rows(2)}
+    assert set(rows) == {"outer", "inner"} and p.missing == ["nope"]
+    assert rows["inner"]["ms"] == pytest.approx(10, abs=8) and rows["outer"]["ms"] == pytest.approx(30, abs=15)
+    # disjoint rows: they sum to the outermost section's wall time (only the wrapper's own entry is outside)
+    assert sum(r["ms"] for r in rows.values()) * 2 == pytest.approx(1e3 * wall, rel=0.02, abs=1.0)
+    assert rows["outer"]["syncs"] == 3 and rows["inner"]["syncs"] == 1
+    assert rows["outer"]["calls"] == 1 and rows["inner"]["calls"] == 1
+    assert "| **total** |" in p.table(2)
+
+
+def test_restore_undoes_every_wrap_and_hook():
+    loop, bound_inner, tensor_bool = Loop(), Loop.inner, torch.Tensor.__bool__
+    p = Profiler("cpu")
+    p.wrap(loop, "outer", "outer")
+    p.wrap(Loop, "inner", "inner")
+    p.count_syncs()
+    p.restore()
+    assert "outer" not in vars(loop) and Loop.inner is bound_inner and torch.Tensor.__bool__ is tensor_bool
+    assert "__bool__" not in vars(torch.Tensor)
+    bool(torch.ones(1))
+    assert not p.syncs  # nothing counted after restore
+
+
+def test_syncs_outside_sections_get_their_own_row():
+    with Profiler("cpu") as p:
+        p.count_syncs()
+        torch.ones(2).sum().item()
+    assert [r["section"] for r in p.rows(1)] == [OUTSIDE] and p.rows(1)[0]["syncs"] == 1
+
+
+def test_mode_falls_back_to_wall_clock_off_cuda_and_rejects_unknown_modes():
+    assert Profiler("cpu", "events").mode == "wall" and Profiler("cpu", "sync").mode == "wall"
+    with pytest.raises(ValueError):
+        Profiler("cpu", "gpu")
+
+
+@pytest.mark.slow
+def test_bench_prints_the_training_split_adding_up_to_the_iteration_and_the_ratio_line():
+    p = subprocess.run([sys.executable, "tools/bench.py", "--worlds", "--steps", "2", "--train-worlds", "4",
+                        "--train-iters", "1", "--device", "cpu"], cwd=ROOT, capture_output=True, text=True,
+                       timeout=600, check=False)
+    assert p.returncode == 0, p.stderr[-3000:]
+    out = p.stdout
+    ratio = re.search(r"Training / raw physics, g1_hard, 4 worlds, same process: ([\d,]+) policy steps/s x 8 = "
+                      r"([\d,]+) phys steps/s vs raw MuJoCo Warp ([\d,]+) phys steps/s = ([\d.]+)x", out)
+    assert ratio, out
+    pol, phys, raw, x = (float(g.replace(",", "")) for g in ratio.groups())
+    assert phys == pytest.approx(8 * pol, abs=8) and x == pytest.approx(phys / raw, abs=0.01)
+
+    profiled = float(re.search(r"profiled ([\d.]+) ms", out).group(1))
+    rows = {}
+    for line in out.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if line.startswith("| ") and len(cells) == 6 and re.fullmatch(r"[\d.]+", cells[1]):
+            rows[cells[0]] = (float(cells[1]), cells[3])
+    total = rows.pop("**total**")[0]
+    for name in ("physics (env.sim.step)", "observation terms", "reward terms", "termination terms",
+                 "resets (event manager + masked writes)", "policy + value forward (alg.act)",
+                 "PPO update (alg.update)", "rsl_rl logger, per step", "overflow check (every log_interval)"):
+        assert name in rows, (name, out)
+    assert rows["physics (env.sim.step)"][1] == "24" and rows["PPO update (alg.update)"][1] == "1"
+    # The rows are exclusive times of nested wrappers whose outermost is runner.learn, and the profiled
+    # iteration is perf_counter around that same call: they differ only by one wrapper's entry and exit
+    # (microseconds) and the table's 2-decimal rounding -- 1 % (+1 ms) leaves room for neither to matter.
+    assert sum(ms for ms, _ in rows.values()) == pytest.approx(profiled, rel=0.01, abs=1.0)
+    assert total == pytest.approx(profiled, rel=0.01, abs=1.0)
+    # the wrapped sections cover the loop: what rsl_rl does between them is a small rest
+    assert rows["rsl_rl loop: rest"][0] < 0.1 * profiled
