@@ -7,6 +7,7 @@ from pathlib import Path
 
 import torch
 from rsl_rl.runners import OnPolicyRunner
+from rsl_rl.utils.logger import Logger
 
 from standup.checkpoint import CKPT_RE, atomic_save, latest_checkpoint, load_checkpoint  # noqa: F401 (re-exported)
 from standup.config import AgentCfg
@@ -83,6 +84,45 @@ class FiniteGuard:
         self.last_finite, self.iteration = self.iteration, self.iteration + 1
 
 
+class EpisodeLogger(Logger):
+    """rsl_rl's Logger with its per-step episode bookkeeping kept on the device.
+
+    rsl_rl 5.5 finds the finished episodes of every step with ``nonzero()`` and copies their returns and
+    lengths to the host (3 host syncs per policy step); here each step's running sums and done mask are
+    stacked on the device and the finished ones go to the host once, when the iteration is logged. The
+    reward and length buffers hold the same values in the same order. RND runs keep rsl_rl's path.
+    """
+
+    def process_env_step(self, rewards, dones, extras, intrinsic_rewards=None) -> None:
+        if self.writer is None or intrinsic_rewards is not None:
+            return super().process_env_step(rewards, dones, extras, intrinsic_rewards)
+        if "episode" in extras:
+            self.ep_extras.append(extras["episode"])
+        elif "log" in extras:
+            self.ep_extras.append(extras["log"])
+        self.cur_reward_sum += rewards
+        self.cur_episode_length += 1
+        done = dones > 0
+        self.__dict__.setdefault("_pending", []).append(
+            (done, self.cur_reward_sum.clone(), self.cur_episode_length.clone()))
+        self.cur_reward_sum.masked_fill_(done, 0.0)
+        self.cur_episode_length.masked_fill_(done, 0.0)
+
+    def flush_episodes(self) -> None:
+        """Move the finished episodes' returns and lengths into rsl_rl's buffers (one host copy)."""
+        pending = self.__dict__.pop("_pending", None)
+        if pending:
+            done = torch.stack([p[0] for p in pending])
+            finished = torch.stack([torch.stack([p[1] for p in pending])[done],
+                                    torch.stack([p[2] for p in pending])[done]]).cpu()
+            self.rewbuffer.extend(finished[0].tolist())
+            self.lenbuffer.extend(finished[1].tolist())
+
+    def log(self, *args, **kwargs) -> None:
+        self.flush_episodes()
+        super().log(*args, **kwargs)
+
+
 class StandUpRunner(OnPolicyRunner):
     """OnPolicyRunner whose checkpoints are written atomically and carry the env's curriculum state.
 
@@ -90,6 +130,10 @@ class StandUpRunner(OnPolicyRunner):
     normaliser statistics over ranks; only rank 0 logs and writes checkpoints. CUDA ranks use
     NCCL on ``cuda:<LOCAL_RANK>``; CPU ranks use gloo (for tests and debugging).
     """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.logger.__class__ = EpisodeLogger  # same state, per-step bookkeeping without host syncs
 
     def _configure_multi_gpu(self) -> None:
         rank, local_rank, world = dist_info()

@@ -106,3 +106,41 @@ def test_bench_prints_the_training_split_adding_up_to_the_iteration_and_the_rati
     assert total == pytest.approx(profiled, rel=0.01, abs=1.0)
     # the wrapped sections cover the loop: what rsl_rl does between them is a small rest
     assert rows["rsl_rl loop: rest"][0] < 0.1 * profiled
+
+
+def _loggers(n):
+    from rsl_rl.utils.logger import Logger
+
+    from standup.training import EpisodeLogger
+
+    out = []
+    for cls in (Logger, EpisodeLogger):
+        lg = Logger(None, {"algorithm": {}, "num_steps_per_env": 4}, {}, n, False, 1, 0, "cpu")
+        lg.__class__ = cls
+        lg.writer = object()  # a writer is set: the per-step bookkeeping runs (as on rank 0 of a training)
+        out.append(lg)
+    return out
+
+
+def test_episode_logger_keeps_rsl_rls_buffers_without_per_step_host_syncs():
+    n, g = 6, torch.Generator().manual_seed(0)
+    ref, ours = _loggers(n)
+    prof = Profiler("cpu")
+    prof.wrap(ours, "process_env_step", "ours")
+    prof.count_syncs()  # rsl_rl's own steps and the flushes count outside the section
+    for step in range(30):
+        rewards = torch.randn(n, generator=g)
+        dones = torch.rand(n, generator=g) < 0.3
+        extras = {"log": {"x": float(step)}} if step % 4 == 3 else {}
+        ref.process_env_step(rewards, dones, extras)
+        ours.process_env_step(rewards, dones, extras)
+        if step % 10 == 9:  # rsl_rl's log() at the end of an iteration flushes
+            ours.flush_episodes()
+            assert list(ours.rewbuffer) == pytest.approx(list(ref.rewbuffer))
+            assert list(ours.lenbuffer) == list(ref.lenbuffer) and len(ref.lenbuffer) > 0
+    prof.restore()
+    assert not prof.syncs.get("ours") and prof.calls["ours"] == 30
+    assert prof.syncs[OUTSIDE] >= 3 * 30  # rsl_rl's: nonzero + 2 host copies per step
+    assert torch.equal(ours.cur_reward_sum, ref.cur_reward_sum)
+    assert torch.equal(ours.cur_episode_length, ref.cur_episode_length)
+    assert ours.ep_extras == ref.ep_extras and len(ours.ep_extras) == 7

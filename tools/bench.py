@@ -234,22 +234,17 @@ def bench_cpu_mujoco(m, seconds=2.0):
 
 
 def first_build(n, device) -> dict:
-    """Seconds to import warp, build a g1_hard env (Warp init, model upload) and run its first step
-    (kernels compile or load from the cache, CUDA graph capture). Run in a fresh process."""
-    t0 = time.perf_counter()
-    import warp as wp
-
-    wp.init()
-    t1 = time.perf_counter()
+    """Seconds to build a g1_hard env (model upload, per-world fields) and run its first step (kernels
+    compile, or load from the cache, and the CUDA graph is captured). Run in a fresh process."""
     from standup import tasks
     from standup.envs.standup_env import StandUpEnv
 
+    t1 = time.perf_counter()
     env = StandUpEnv(tasks.make_task("g1_hard").env, num_envs=n, device=device)
     t2 = time.perf_counter()
     env.step(torch.zeros(n, env.num_actions, device=env.device))
     sync(env.device)
-    t3 = time.perf_counter()
-    return {"warp_init_s": t1 - t0, "env_build_s": t2 - t1, "first_step_s": t3 - t2, "cache": wp.config.kernel_cache_dir}
+    return {"env_build_s": t2 - t1, "first_step_s": time.perf_counter() - t2}
 
 
 def kernel_cache_report(n, device) -> str:
@@ -272,11 +267,11 @@ def kernel_cache_report(n, device) -> str:
             r = json.loads(p.stdout.strip().splitlines()[-1])
             rows.append((label, r, wall))
     lines = [f"### Warp kernel cache: first env build, g1_hard, {n} worlds, device {device}\n",
-             "| cache | warp init [s] | env build [s] | first env.step [s] | process wall incl. imports [s] |",
+             "| cache | imports + Warp init [s] | env build [s] | first env.step: kernels + graph capture [s] | process wall [s] |",
              "|---|---:|---:|---:|---:|"]
     for label, r, wall in rows:
-        lines.append(f"| {label} | {r['warp_init_s']:.1f} | {r['env_build_s']:.1f} | {r['first_step_s']:.1f} | "
-                     f"{wall:.1f} |")
+        rest = wall - r["env_build_s"] - r["first_step_s"]
+        lines.append(f"| {label} | {rest:.1f} | {r['env_build_s']:.1f} | {r['first_step_s']:.1f} | {wall:.1f} |")
     cold, warm = rows[0][2], rows[1][2]
     lines.append(f"\nCold start costs {cold - warm:.1f} s more than warm ({cold:.1f} s vs {warm:.1f} s).")
     return "\n".join(lines)
