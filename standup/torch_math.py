@@ -17,3 +17,27 @@ def quat_angle_between(q1: torch.Tensor, q2: torch.Tensor) -> torch.Tensor:
     q2 = q2 / q2.norm(dim=-1, keepdim=True).clamp_min(1e-9)
     dot = (q1 * q2).sum(-1).abs().clamp(max=1.0)
     return 2.0 * torch.acos(dot)
+
+
+def quat_mul(q1: torch.Tensor, q2: torch.Tensor) -> torch.Tensor:
+    """Hamilton product q1 q2 (..., 4): the rotation q2 followed by q1."""
+    w1, x1, y1, z1 = q1.unbind(-1)
+    w2, x2, y2, z2 = q2.unbind(-1)
+    return torch.stack((w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+                        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2), dim=-1)
+
+
+def quat_rotate_inverse(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """R(q)^T v: a world-frame vector v (..., 3) in the body frame of orientation q (..., 4)."""
+    w, u = q[..., :1], -q[..., 1:]  # the conjugate rotates the other way
+    t = 2.0 * torch.cross(u, v, dim=-1)
+    return v + w * t + torch.cross(u, t, dim=-1)
+
+
+def yaw_quat(yaw: torch.Tensor) -> torch.Tensor:
+    """Quaternion (..., 4) of a rotation by ``yaw`` [rad] about the world z axis."""
+    h = 0.5 * yaw
+    z = torch.zeros_like(h)
+    return torch.stack((torch.cos(h), z, z, torch.sin(h)), dim=-1)

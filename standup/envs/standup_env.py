@@ -75,6 +75,10 @@ class StandUpEnv(VecEnv):
         self.prev_actions = torch.zeros_like(self.actions)
         self.reset_qpos = torch.zeros_like(self.qpos)
         self.reset_qvel = torch.zeros_like(self.qvel)
+        # Hooks for event terms (standup.mdp.randomization): f(env, a) -> a on the clipped action before the
+        # PD targets (action latency); f(env) editing env.ref_qpos/ref_qvel per world (a turned start pose).
+        self.action_transforms: list = []
+        self.reference_transforms: list = []
         self.common_step_counter = 0
         self.training_horizon = 0  # env steps over which curriculum progress goes 0 -> 1 (set by the trainer)
         self.log_interval = cfg.sim.overflow_check_interval
@@ -105,6 +109,8 @@ class StandUpEnv(VecEnv):
         self.ref_index = idx.clamp(max=self.num_frames - 1)
         self.ref_qpos = self.motion_qpos[self.ref_index]
         self.ref_qvel = self.motion_qvel[self.ref_index]
+        for transform in self.reference_transforms:
+            transform(self)
         self.phase = self.ref_index.to(torch.float32) / max(1, self.num_frames - 1)
 
     def reward_gates(self) -> dict[str, torch.Tensor]:
@@ -144,6 +150,8 @@ class StandUpEnv(VecEnv):
         self.prev_actions = self.actions
         self.actions = a
         self.ref_qpos_at_action = self.ref_qpos[:, 7:]
+        for transform in self.action_transforms:
+            a = transform(self, a)
         ctrl = (self.ref_qpos_at_action + self.cfg.action_scale * a).clamp(self.ctrl_low, self.ctrl_high)
         self.sim.ctrl[:] = ctrl
         self.sim.step()

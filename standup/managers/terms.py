@@ -21,7 +21,7 @@ _TERM_MODULES = {
     "observation": "standup.mdp.observations",
     "reward": "standup.mdp.rewards",
     "termination": "standup.mdp.terminations",
-    "event": "standup.mdp.events",
+    "event": ("standup.mdp.events", "standup.mdp.randomization"),
     "curriculum": "standup.mdp.curriculum",
 }
 
@@ -61,7 +61,7 @@ def resolve(kind: str, name: str) -> Callable:
             return getattr(importlib.import_module(mod), attr)
         except (ImportError, AttributeError) as e:
             raise KeyError(f"{kind} term {name!r} could not be imported: {e}") from e
-    importlib.import_module(_TERM_MODULES[kind])  # registers the built-in terms
+    _import_builtin(kind)
     table = _REGISTRY[kind]
     if name not in table:
         close = difflib.get_close_matches(name, table, n=3)
@@ -70,8 +70,15 @@ def resolve(kind: str, name: str) -> Callable:
     return table[name]
 
 
+def _import_builtin(kind: str):
+    """Import the module(s) whose decorators register ``kind``'s built-in terms."""
+    mods = _TERM_MODULES[kind]
+    for mod in (mods,) if isinstance(mods, str) else mods:
+        importlib.import_module(mod)
+
+
 def registered(kind: str) -> list[str]:
-    importlib.import_module(_TERM_MODULES[kind])
+    _import_builtin(kind)
     return sorted(_REGISTRY[kind])
 
 

@@ -39,3 +39,16 @@ def anneal_start_frames(env, term: str = "start_frame", end: int = 6, until: flo
     value = int(round(frames + s * (end - frames)))
     _set_event_param(env, term, "start_frames", value)
     return value
+
+
+@register("curriculum")
+def widen_range(env, term: str, param: str, start: list[float], end: list[float]) -> float:
+    """Event ``term``'s range parameter ``param`` = start + p (end - start), bound by bound (p: training
+    progress), e.g. a floor time constant range [0.02, 0.1] at the start widening to [0.02, 0.2].
+    Returns the range's width (logged as ``Curriculum/<name>``)."""
+    if len(start) != len(end):
+        raise ValueError(f"widen_range: start {list(start)} and end {list(end)} must have the same length")
+    p = env.training_progress()
+    value = [float(a) + p * (float(b) - float(a)) for a, b in zip(start, end)]
+    _set_event_param(env, term, param, value)
+    return value[-1] - value[0]

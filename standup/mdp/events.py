@@ -74,9 +74,13 @@ def floor_solref_timeconst(env, mask: torch.Tensor, timeconst_range: tuple[float
 
 
 @register("event")
-def push_by_velocity(env, mask: torch.Tensor, velocity_range: dict | None = None):
+def push_by_velocity(env, mask: torch.Tensor, velocity_range: dict | None = None,
+                     phase_range: tuple[float, float] | None = None):
     """Interval: add a root linear velocity drawn from U(velocity_range[axis]) [m/s], axis in x, y, z (world
-    frame; an axis left out gets none), to the worlds in ``mask``."""
+    frame; an axis left out gets none), to the worlds in ``mask`` whose reference phase lies in
+    ``phase_range`` = [low, high] (e.g. [0.2, 0.8], during the rise; None: at any time)."""
+    if phase_range is not None:
+        mask = mask & (env.phase >= phase_range[0]) & (env.phase <= phase_range[1])
     velocity_range = velocity_range or {"x": (-0.5, 0.5), "y": (-0.5, 0.5)}
     axes = {"x": 0, "y": 1, "z": 2}
     unknown = set(velocity_range) - set(axes)
