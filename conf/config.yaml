@@ -7,6 +7,7 @@ defaults:
 
 motion: default          # "default", a shipped motion name, or a path to a BONES-SEED .csv / .npz
                          # env.motion_height=body|balanced|lift|constant|none changes a .csv motion's height correction
+obs: null                # null: the task's observation; proprio: what a real G1 measures (actor) + privileged critic
 device: auto             # auto | cpu | cuda | cuda:N
 seed: 1
 logger: tensorboard      # tensorboard | wandb (offline works: WANDB_MODE=offline) | jsonl

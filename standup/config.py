@@ -24,6 +24,9 @@ class SimCfg:
 @dataclass
 class ObservationGroupCfg:
     terms: dict[str, TermCfg] = field(default_factory=dict)  # concatenated in this order
+    # Sensor noise: term name -> std of zero-mean Gaussian noise added to that term's every element each step
+    # (a term left out, or std 0, is exact). Evaluation may clear it.
+    noise: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass

@@ -23,7 +23,15 @@ def to_task(cfg: DictConfig) -> TaskCfg:
     schema = OmegaConf.structured(TaskCfg)
     resolved = OmegaConf.to_container(cfg, resolve=True)
     merged = OmegaConf.merge(schema, {k: resolved[k] for k in TASK_KEYS})
-    return OmegaConf.to_object(merged)
+    task = OmegaConf.to_object(merged)
+    obs = resolved.get("obs")
+    if obs not in (None, "", "task"):  # top-level obs=<set>: replaces the task's observation groups
+        from standup.tasks.mdp_tables import OBSERVATION_SETS
+
+        if obs not in OBSERVATION_SETS:
+            raise ValueError(f"obs={obs!r}: known observation sets {sorted(OBSERVATION_SETS)} (or null: the task's own)")
+        task.env.observations = OBSERVATION_SETS[obs]()
+    return task
 
 
 def resolve_init_checkpoint(value, motion: str) -> str | None:
@@ -124,7 +132,8 @@ def run(cfg: DictConfig) -> Path:
     print(env.observation_manager.describe(), flush=True)
 
     train_cfg = rsl_rl_cfg(agent, logger=cfg.get("logger", "tensorboard"),
-                           wandb_project=cfg.get("wandb_project", "standup"), run_name=task.task_name)
+                           wandb_project=cfg.get("wandb_project", "standup"), run_name=task.task_name,
+                           env_groups=list(env.observation_manager.groups))
     if writer:
         OmegaConf.save(cfg, log_dir / RUN_CONFIG, resolve=True)  # the resolved config beside the checkpoints
     env.stagger_episodes()

@@ -12,8 +12,15 @@ from standup.checkpoint import CKPT_RE, atomic_save, latest_checkpoint, load_che
 from standup.config import AgentCfg
 
 
-def rsl_rl_cfg(agent: AgentCfg, logger: str = "tensorboard", wandb_project: str = "standup", run_name: str = "") -> dict:
-    """The dict rsl_rl 5.x's OnPolicyRunner reads."""
+def obs_groups(env_groups) -> dict[str, list[str]]:
+    """rsl_rl's ``obs_groups`` for the env's observation groups (names): the actor reads "policy"; the critic
+    reads "critic" where the env has that group (asymmetric actor-critic, privileged critic), else "policy"."""
+    return {"actor": ["policy"], "critic": ["critic"] if "critic" in env_groups else ["policy"]}
+
+
+def rsl_rl_cfg(agent: AgentCfg, logger: str = "tensorboard", wandb_project: str = "standup", run_name: str = "",
+               env_groups=("policy",)) -> dict:
+    """The dict rsl_rl 5.x's OnPolicyRunner reads (``env_groups``: the env's observation group names)."""
     model = {
         "class_name": "rsl_rl.models.MLPModel",
         "hidden_dims": list(agent.hidden_dims),
@@ -32,7 +39,7 @@ def rsl_rl_cfg(agent: AgentCfg, logger: str = "tensorboard", wandb_project: str 
     return {
         "num_steps_per_env": agent.num_steps_per_env,
         "save_interval": agent.save_interval,
-        "obs_groups": {"actor": ["policy"], "critic": ["policy"]},
+        "obs_groups": obs_groups(env_groups),
         "logger": log,
         "run_name": run_name,
         "check_for_nan": True,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from standup.tasks.ablation_track_only import ablation_track_only, ablation_track_only_soft
 from standup.tasks.g1_hard import g1_hard
+from standup.tasks.g1_robust import g1_robust
 from standup.tasks.g1_soft import g1_soft
 
 TASKS = {
@@ -17,6 +18,7 @@ TASKS = {
     "g1_soft": g1_soft,
     "ablation_track_only": ablation_track_only,
     "ablation_track_only_soft": ablation_track_only_soft,
+    "g1_robust": g1_robust,
 }
 
 

@@ -83,3 +83,65 @@ def reset_noise_curriculum() -> dict:
         "joint_noise": CurriculumTermCfg("linear_param", {"term": "joint_noise", "param": "std", "start": 0.005, "end": 0.030}),
         "velocity_noise": CurriculumTermCfg("linear_param", {"term": "velocity_noise", "param": "std", "start": 0.005, "end": 0.100}),
     }
+
+
+# -- issue #24: what a real G1 measures, and the world it has to cope with ------------------------------
+# Sensor noise (std of Gaussian noise on every element, each policy step), the actor's observation only.
+PROPRIO_NOISE = {"gravity": 0.03, "ang_vel": 0.1, "joint_pos": 0.01, "joint_vel": 0.5}
+
+
+def proprio_observations(noise: dict | None = None) -> dict:
+    """Actor ("policy"): what the robot measures (IMU in the pelvis: gravity direction and angular velocity in
+    the pelvis frame; joint encoders) and what its controller knows (reference joints and their velocities,
+    the reference's tilt, phase, its last action); no root height, world position, linear velocity or yaw.
+    Critic ("critic"): the privileged state, the paper's observation plus the floor's contact parameters."""
+    policy = {
+        "gravity": T("projected_gravity"),
+        "ang_vel": T("base_ang_vel"),
+        "joint_pos": T("joint_pos"),
+        "joint_vel": T("joint_vel"),
+        "ref_joint_pos": T("ref_joint_pos"),
+        "ref_joint_vel": T("ref_joint_vel"),
+        "ref_gravity": T("ref_projected_gravity"),
+        "phase": T("phase"),
+        "last_action": T("last_action"),
+    }
+    critic = dict(observations()["policy"].terms, floor=T("floor_params"))
+    return {"policy": ObservationGroupCfg(terms=policy, noise=dict(noise or {})),
+            "critic": ObservationGroupCfg(terms=critic)}
+
+
+OBSERVATION_SETS = {"default": observations, "proprio": proprio_observations}  # top-level `obs=` (train/play)
+
+E = EventTermCfg
+
+
+def robust_randomisation() -> dict:
+    """Every randomisation of g1_robust, drawn per world at each reset (mode "reset"; "interval" for the push).
+    Ranges are the full ones; ``robust_curriculum`` starts some of them narrower."""
+    return {
+        #          term                      range(s)                                                         mode
+        "floor_softness": E("floor_softness", {"timeconst_range": [0.02, 0.2]}),  # solimp tied to it (hard..soft..beyond)
+        "floor_friction": E("floor_friction", {"friction_range": [0.4, 1.2]}),
+        "link_mass": E("body_mass_scale", {"scale_range": [0.9, 1.1]}),  # every body, inertia with it
+        "com": E("body_com_offset", {"offset_range": [-0.02, 0.02], "bodies": ["pelvis", "torso_link"]}),
+        "pd_gains": E("pd_gain_scale", {"kp_scale_range": [0.85, 1.15], "kd_scale_range": [0.8, 1.2]}),
+        "latency": E("action_latency", {"delay_range": [0, 2], "max_delay": 2}),  # policy steps of 16 ms
+        "heading": E("random_root_yaw", {"yaw_range": [-3.141592653589793, 3.141592653589793],
+                                         "offset_range": [-0.5, 0.5]}),  # after start_frame and the noise
+        "push": E("push_horizontal", {"speed_range": [0.0, 0.5], "phase_range": [0.2, 0.8]},
+                  mode="interval", interval_range_s=[1.0, 3.0]),
+    }
+
+
+def robust_curriculum() -> dict:
+    """Ranges widening linearly with training progress (narrow -> full), and the g1_soft reset-noise schedule."""
+    def widen(term, param, start, end):
+        return CurriculumTermCfg("widen_range", {"term": term, "param": param, "start": start, "end": end})
+
+    return {
+        **reset_noise_curriculum(),
+        "floor_softness": widen("floor_softness", "timeconst_range", [0.02, 0.1], [0.02, 0.2]),
+        "latency": widen("latency", "delay_range", [0, 0], [0, 2]),
+        "push": widen("push", "speed_range", [0.0, 0.1], [0.0, 0.5]),
+    }

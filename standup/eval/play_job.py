@@ -86,7 +86,8 @@ def load_policy(env, task, saved: dict):
     """The inference policy of a checkpoint dict (read weights-only by :func:`load_checkpoint`)."""
     from standup.training import StandUpRunner, rsl_rl_cfg
 
-    runner = StandUpRunner(env, rsl_rl_cfg(task.agent), log_dir=None, device=str(env.device))
+    runner = StandUpRunner(env, rsl_rl_cfg(task.agent, env_groups=list(env.observation_manager.groups)), log_dir=None,
+                           device=str(env.device))
     runner.load_dict(saved, load_cfg={"actor": True})  # shipped (optimiser-free) files too
     return runner.get_inference_policy(device=str(env.device))
 

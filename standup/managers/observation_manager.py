@@ -13,6 +13,15 @@ class ObservationGroup(ManagerBase):
 
     kind = "observation"
 
+    def __init__(self, cfg: dict, env, noise: dict[str, float] | None = None):
+        super().__init__(cfg, env)
+        self.noise = {k: float(v) for k, v in (noise or {}).items()}
+        for name, std in self.noise.items():
+            if name not in self.terms:
+                raise ValueError(f"observation noise for {name!r}: no such term in the group; terms: {self.names}")
+            if not std >= 0:
+                raise ValueError(f"observation noise for {name!r}: std must be >= 0, got {std}")
+
     def compute(self) -> torch.Tensor:
         parts = []
         for name in self.terms:
@@ -21,6 +30,9 @@ class ObservationGroup(ManagerBase):
                 value = value.unsqueeze(-1)
             if value.shape[0] != self.env.num_envs or value.ndim != 2:
                 raise ValueError(f"observation term {name!r} returned shape {tuple(value.shape)}, expected (num_envs, d)")
+            std = self.noise.get(name, 0.0)
+            if std > 0:
+                value = value + std * torch.randn_like(value)
             parts.append(value)
         out = torch.cat(parts, dim=-1)
         # A world whose state went non-finite is terminated and reset this step; keep its
@@ -31,7 +43,8 @@ class ObservationGroup(ManagerBase):
 class ObservationManager:
     def __init__(self, groups: dict, env):
         self.env = env
-        self.groups = {group: ObservationGroup(gcfg.terms, env) for group, gcfg in groups.items()}
+        self.groups = {group: ObservationGroup(gcfg.terms, env, getattr(gcfg, "noise", None))
+                       for group, gcfg in groups.items()}
         self.dims = {group: value.shape[-1] for group, value in self.compute().items()}
 
     def compute_group(self, group: str) -> torch.Tensor:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 
 from standup.managers.terms import register
+from standup.torch_math import quat_rotate_inverse
 
 
 @register("observation")
@@ -63,3 +64,64 @@ def last_action(env) -> torch.Tensor:
     action as ``last_action`` before building the next observation. ``env.prev_actions`` is the one before it
     (used by the smoothness penalty, a_t - a_{t-1})."""
     return env.actions
+
+
+# -- what a real G1 measures (IMU in the pelvis, joint encoders) and the controller knows (reference, clock) --
+def _gravity_in_frame(quat: torch.Tensor) -> torch.Tensor:
+    down = torch.zeros(quat.shape[0], 3, device=quat.device, dtype=quat.dtype)
+    down[:, 2] = -1.0
+    return quat_rotate_inverse(quat, down)
+
+
+@register("observation")
+def projected_gravity(env) -> torch.Tensor:
+    """The unit gravity direction (0, 0, -1) in the pelvis frame, R_pelvis^T (0, 0, -1) (an IMU's tilt; no
+    yaw): (0, 0, -1) upright, (sin t, 0, -cos t) when pitched by t about the pelvis y axis."""
+    return _gravity_in_frame(env.qpos[:, 3:7])
+
+
+@register("observation")
+def base_ang_vel(env) -> torch.Tensor:
+    """Pelvis angular velocity in the pelvis frame [rad/s] (a gyroscope): MuJoCo's free-joint qvel[3:6]."""
+    return env.qvel[:, 3:6]
+
+
+@register("observation")
+def joint_pos(env) -> torch.Tensor:
+    """Joint angles [rad] (encoders), the qpos after the free root's 7."""
+    return env.qpos[:, 7:]
+
+
+@register("observation")
+def joint_vel(env) -> torch.Tensor:
+    """Joint velocities [rad/s] (encoders), the qvel after the free root's 6."""
+    return env.qvel[:, 6:]
+
+
+@register("observation")
+def ref_joint_pos(env) -> torch.Tensor:
+    """Reference joint angles at the current reference frame."""
+    return env.ref_qpos[:, 7:]
+
+
+@register("observation")
+def ref_joint_vel(env) -> torch.Tensor:
+    """Reference joint velocities."""
+    return env.ref_qvel[:, 6:]
+
+
+@register("observation")
+def ref_projected_gravity(env) -> torch.Tensor:
+    """Gravity in the *reference* pelvis frame: the tilt the motion file asks for now (no yaw)."""
+    return _gravity_in_frame(env.ref_qpos[:, 3:7])
+
+
+@register("observation")
+def floor_params(env) -> torch.Tensor:
+    """Privileged (critic only): each world's floor solref time constant [s], solimp dmin, width [m] and
+    sliding friction, (N, 4), read from the (per-world or shared) model."""
+    f, n = env.robot.floor_geom, env.num_envs
+    solref, solimp = env.sim.model_field("geom_solref"), env.sim.model_field("geom_solimp")
+    friction = env.sim.model_field("geom_friction")
+    cols = (solref[:, f, 0], solimp[:, f, 0], solimp[:, f, 2], friction[:, f, 0])
+    return torch.stack([c.expand(n) for c in cols], dim=-1)
