@@ -1,0 +1,219 @@
+"""Robustness of stand-up policies (issue #24): success over many worlds, one cell per setting varied from a
+nominal one, for any number of policies side by side; a Markdown table and a softness x friction heat map.
+
+Nominal: the soft floor (solref time constant 0.1 s, solimp tied to it as in training), friction 1.0, the
+reference's heading, no push, nominal masses, no latency. Cells (``default_cells``): the floor grid time
+constant {0.02, 0.05, 0.1, 0.15, 0.2} s x friction {0.4, 0.7, 1.0}; a random heading (full circle); one
+horizontal push of ``push_speed`` m/s in a random direction at ``push_phase`` of the motion; every mass
+x0.9 and x1.1; a latency of 1 and 2 policy steps. Success is ``standup.eval.metrics``' (reached the end
+without a failure, stood at >= 90 % of the standing height, uprightness >= 0.95), with a Wilson 95 % CI.
+
+Each policy gets one env whose events are the evaluation's own (``eval_events``, the randomisation terms of
+``standup.mdp.randomization`` at degenerate ranges); a cell only changes their parameters before the
+rollout's reset, so the env (and its CUDA graph) is built once per policy.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+TIMECONSTS = (0.02, 0.05, 0.1, 0.15, 0.2)
+FRICTIONS = (0.4, 0.7, 1.0)
+NOMINAL = {"timeconst": 0.1, "friction": 1.0, "yaw": False, "push": 0.0, "mass": 1.0, "latency": 0}
+
+
+@dataclass(frozen=True)
+class Cell:
+    name: str
+    settings: dict = field(default_factory=dict)  # the keys of NOMINAL that differ from it
+
+    def full(self) -> dict:
+        return {**NOMINAL, **self.settings}
+
+
+def default_cells(push_speed: float = 0.5) -> list[Cell]:
+    cells = [Cell("nominal")]
+    for tc in TIMECONSTS:
+        for mu in FRICTIONS:
+            if (tc, mu) != (NOMINAL["timeconst"], NOMINAL["friction"]):
+                cells.append(Cell(f"floor tc={tc:g} s, mu={mu:g}", {"timeconst": tc, "friction": mu}))
+    cells += [
+        Cell("random yaw", {"yaw": True}),
+        Cell(f"push {push_speed:g} m/s", {"push": push_speed}),
+        Cell("mass x0.9", {"mass": 0.9}),
+        Cell("mass x1.1", {"mass": 1.1}),
+        Cell("latency 1 step", {"latency": 1}),
+        Cell("latency 2 steps", {"latency": 2}),
+    ]
+    return cells
+
+
+def eval_events(noise_q: float = 0.030, noise_qd: float = 0.100, start_frames: int = 6) -> dict:
+    """The evaluation env's events: the paper's start (reset noise as play's noise=train) and every varied
+    setting at its nominal value (``set_cell`` changes them)."""
+    from standup.managers.terms import EventTermCfg as E
+
+    return {
+        "start_frame": E("reset_to_reference", {"start_frames": start_frames}),
+        "joint_noise": E("joint_position_noise", {"std": noise_q}),
+        "velocity_noise": E("velocity_noise", {"std": noise_qd}),
+        "floor_softness": E("floor_softness", {"timeconst_range": [0.1, 0.1]}),
+        "floor_friction": E("floor_friction", {"friction_range": [1.0, 1.0]}),
+        "mass": E("body_mass_scale", {"scale_range": [1.0, 1.0]}),
+        "latency": E("action_latency", {"delay_range": [0, 0], "max_delay": 2}),
+        "heading": E("random_root_yaw", {"yaw_range": [0.0, 0.0], "offset_range": [0.0, 0.0]}),
+        "push": E("push_horizontal", {"speed_range": [0.0, 0.0], "phase_range": [0.25, 0.55]}, mode="interval",
+                  interval_range_s=[1.0, 1.0]),
+    }
+
+
+def set_cell(env, cell: Cell, push_phase: float = 0.4):
+    """Set the evaluation env's event parameters for ``cell`` (the next reset applies them)."""
+    import dataclasses
+
+    s = cell.full()
+    mgr = env.event_manager
+    t_push = max(push_phase * env.motion.duration, env.dt)  # one push: the next would come at 2 t_push
+    params = {
+        "floor_softness": {"timeconst_range": [s["timeconst"]] * 2},
+        "floor_friction": {"friction_range": [s["friction"]] * 2},
+        "mass": {"scale_range": [s["mass"]] * 2},
+        "latency": {"delay_range": [s["latency"]] * 2, "max_delay": 2},
+        "heading": {"yaw_range": [-math.pi, math.pi] if s["yaw"] else [0.0, 0.0], "offset_range": [0.0, 0.0]},
+        "push": {"speed_range": [s["push"]] * 2, "phase_range": [push_phase - 0.15, push_phase + 0.15]},
+    }
+    for name, p in params.items():
+        cfg = mgr.get_term_cfg(name)
+        extra = {"interval_range_s": [t_push, t_push]} if name == "push" else {}
+        mgr.set_term_cfg(name, dataclasses.replace(cfg, params=p, **extra))
+
+
+def build_policy_env(checkpoint: str, num_envs: int, device: str = "auto", obs_noise: bool = True, **event_kw):
+    """(env, policy, task) for a checkpoint (its training config: task, motion, observation), with the
+    evaluation's events and no curriculum."""
+    from standup.checkpoint import load_checkpoint
+    from standup.envs.standup_env import StandUpEnv
+    from standup.eval.play_job import build_task, checkpoint_and_config, load_policy
+
+    ckpt, cfg_path = checkpoint_and_config(checkpoint)
+    saved = load_checkpoint(ckpt)
+    task = build_task(cfg_path, {})
+    task.env.events = eval_events(**event_kw)
+    task.env.curriculum = {}
+    if not obs_noise:
+        for group in task.env.observations.values():
+            group.noise = {}
+    env = StandUpEnv(task.env, num_envs=int(num_envs), device=device)
+    return env, load_policy(env, task, saved), task
+
+
+def success_of(env, policy, steps: int | None = None) -> tuple[int, int]:
+    """(successes, worlds) of one rollout from a reset."""
+    import torch
+
+    from standup.eval.metrics import per_world_metrics
+    from standup.eval.play_job import rollout
+
+    with torch.inference_mode():  # the env's tensors from an earlier rollout are inference tensors: reset in it too
+        r = rollout(env, policy, label="robustness", progress_every=0, steps=steps)
+    ok = per_world_metrics(r)["success"]
+    return int(np.sum(ok)), int(ok.size)
+
+
+def evaluate(policies: dict[str, str], cells: list[Cell] | None = None, num_envs: int = 1000, device: str = "auto",
+             steps: int | None = None, push_phase: float = 0.4, seed: int = 0, obs_noise: bool = True,
+             log=print, **event_kw) -> dict:
+    """{policy label: {cell name: {"successes", "worlds", "rate", "ci95"}}} over ``cells`` (default all)."""
+    import torch
+
+    from standup.eval.metrics import wilson_interval
+
+    cells = default_cells() if cells is None else cells
+    results: dict[str, dict] = {}
+    for label, checkpoint in policies.items():
+        env, policy, _ = build_policy_env(checkpoint, num_envs, device, obs_noise=obs_noise, **event_kw)
+        results[label] = {}
+        for i, cell in enumerate(cells):
+            torch.manual_seed(seed + i)  # the same draws for every policy in a cell
+            set_cell(env, cell, push_phase)
+            k, n = success_of(env, policy, steps)
+            results[label][cell.name] = {"successes": k, "worlds": n, "rate": k / n, "ci95": list(wilson_interval(k, n)),
+                                         "settings": cell.full()}
+            if log:
+                log(f"[robustness] {label:24s} {cell.name:28s} {k:5d}/{n} = {100 * k / n:5.1f} %")
+        del env, policy
+    return results
+
+
+def markdown_table(results: dict) -> str:
+    labels = list(results)
+    cells = list(next(iter(results.values()))) if results else []
+    rows = ["| cell | " + " | ".join(labels) + " |", "|---|" + "---:|" * len(labels)]
+    for c in cells:
+        vals = []
+        for lab in labels:
+            r = results[lab][c]
+            lo, hi = r["ci95"]
+            vals.append(f"{100 * r['rate']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] ({r['worlds']})")
+        rows.append(f"| {c} | " + " | ".join(vals) + " |")
+    return "\n".join(rows)
+
+
+def floor_grid(result: dict) -> np.ndarray:
+    """(len(TIMECONSTS), len(FRICTIONS)) success rates of one policy's floor cells (NaN where not evaluated)."""
+    grid = np.full((len(TIMECONSTS), len(FRICTIONS)), np.nan)
+    for r in result.values():
+        s = r["settings"]
+        if (s["yaw"], s["push"], s["mass"], s["latency"]) != (NOMINAL["yaw"], NOMINAL["push"], NOMINAL["mass"], NOMINAL["latency"]):
+            continue
+        for i, tc in enumerate(TIMECONSTS):
+            for j, mu in enumerate(FRICTIONS):
+                if math.isclose(s["timeconst"], tc) and math.isclose(s["friction"], mu):
+                    grid[i, j] = r["rate"]
+    return grid
+
+
+def heatmap(results: dict, path) -> Path:
+    """Softness x friction success heat map, one panel per policy (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = list(results)
+    fig, axes = plt.subplots(1, len(labels), figsize=(3.2 * len(labels) + 1, 3.6), squeeze=False)
+    for ax, lab in zip(axes[0], labels):
+        grid = floor_grid(results[lab])
+        im = ax.imshow(100 * grid, vmin=0, vmax=100, cmap="viridis", origin="lower", aspect="auto")
+        for i in range(grid.shape[0]):
+            for j in range(grid.shape[1]):
+                if np.isfinite(grid[i, j]):
+                    ax.text(j, i, f"{100 * grid[i, j]:.0f}", ha="center", va="center",
+                            color="white" if grid[i, j] < 0.6 else "black", fontsize=8)
+        ax.set_xticks(range(len(FRICTIONS)), [f"{m:g}" for m in FRICTIONS])
+        ax.set_yticks(range(len(TIMECONSTS)), [f"{t:g}" for t in TIMECONSTS])
+        ax.set_xlabel("floor friction")
+        ax.set_ylabel("floor time constant [s]")
+        ax.set_title(lab, fontsize=9)
+    fig.colorbar(im, ax=axes[0].tolist(), label="success [%]")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def write_outputs(results: dict, out) -> list[Path]:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    table = out / "robustness.md"
+    table.write_text(markdown_table(results) + "\n")
+    js = out / "robustness.json"
+    js.write_text(json.dumps(copy.deepcopy(results), indent=1))
+    return [table, js, heatmap(results, out / "robustness_floor.png")]

@@ -1,0 +1,59 @@
+"""tools/robustness.py on Warp's CPU device: two worlds, two cells, a short horizon."""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from standup.eval import robustness as R
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_cells_vary_one_setting_from_nominal():
+    cells = R.default_cells(push_speed=0.7)
+    names = [c.name for c in cells]
+    assert names[0] == "nominal" and len(names) == len(set(names))
+    assert sum(1 for c in cells if set(c.settings) <= {"timeconst", "friction"}) == 15  # the floor grid
+    for c in cells:
+        if not set(c.settings) <= {"timeconst", "friction"}:
+            assert len(c.settings) == 1, c
+    assert {"push": 0.7} in [c.settings for c in cells]
+
+
+def test_set_cell_reaches_the_env_and_the_table_and_heatmap_are_written(tmp_path):
+    out = tmp_path / "rob"
+    cmd = [sys.executable, str(ROOT / "tools" / "robustness.py"), "--device", "cpu", "--num-envs", "2", "--steps", "3",
+           "--cells", "floor tc=0.02 s, mu=0.4", "random yaw", "--policy", "paper=policies/g1_soft_default.pt",
+           "--out", str(out)]
+    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    assert "| cell | paper |" in p.stdout and "| random yaw |" in p.stdout
+    res = json.loads((out / "robustness.json").read_text())["paper"]
+    assert res["floor tc=0.02 s, mu=0.4"]["worlds"] == 2
+    assert res["floor tc=0.02 s, mu=0.4"]["settings"]["friction"] == 0.4
+    assert (out / "robustness_floor.png").stat().st_size > 1000 and (out / "robustness.md").exists()
+    grid = R.floor_grid(res)
+    assert np.isfinite(grid[0, 0]) and np.isnan(grid[2, 2])  # only the evaluated floor cell is filled
+
+
+def test_cell_parameters_land_in_the_model(tmp_path):
+    import torch
+
+    env, policy, _ = R.build_policy_env("policies/g1_soft_default.pt", num_envs=2, device="cpu")
+    cell = R.Cell("x", {"timeconst": 0.2, "friction": 0.4, "mass": 1.1, "latency": 2, "yaw": True})
+    R.set_cell(env, cell)
+    env.reset()
+    f = env.robot.floor_geom
+    torch.testing.assert_close(env.sim.model_field("geom_solref")[:, f, 0], torch.full((2,), 0.2))
+    torch.testing.assert_close(env.sim.model_field("geom_friction")[:, f, 0], torch.full((2,), 0.4))
+    ratio = env.sim.model_field("body_mass")[:, 1:] / torch.as_tensor(env.mj_model.body_mass[1:], dtype=torch.float32)
+    torch.testing.assert_close(ratio, torch.full_like(ratio, 1.1))
+    assert env.action_delay.delay.tolist() == [2, 2] and float(env.root_frame.yaw.abs().max()) > 0
+    t_push = env.event_manager.get_term_cfg("push").interval_range_s[0]
+    assert t_push == pytest.approx(0.4 * env.motion.duration)
+    assert math.isclose(env.event_manager.get_term_cfg("push").params["speed_range"][0], 0.0)

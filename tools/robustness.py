@@ -1,0 +1,58 @@
+"""Robustness table: success of stand-up policies over a grid of floors, headings, pushes, masses and latencies
+(logic: standup/eval/robustness.py).
+
+  python tools/robustness.py                                             # the shipped g1_soft_default, 1000 worlds a cell
+  python tools/robustness.py --policy paper=policies/g1_soft_default.pt --policy robust=logs/g1_robust/<run>
+  python tools/robustness.py --num-envs 2 --cells nominal "random yaw" --steps 5 --device cpu   # a smoke run
+"""
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+
+def main(argv=None) -> int:
+    from standup.eval import robustness as R
+
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--policy", action="append", default=[], metavar="LABEL=CHECKPOINT",
+                   help="a policy (run folder, model_<iter>.pt or policies/<name>.pt); repeat for several")
+    p.add_argument("--num-envs", type=int, default=1000, help="worlds per cell (default 1000)")
+    p.add_argument("--cells", nargs="*", default=None, help="cell names to run (default: all; see --list)")
+    p.add_argument("--list", action="store_true", help="list the cells and exit")
+    p.add_argument("--push-speed", type=float, default=0.5, help="push size [m/s] of the push cell")
+    p.add_argument("--push-phase", type=float, default=0.4, help="when the push comes, as a phase of the motion")
+    p.add_argument("--steps", type=int, default=None, help="policy steps per rollout (default: the whole episode)")
+    p.add_argument("--no-obs-noise", action="store_true", help="drop the policies' sensor noise")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="logs/robustness", help="folder for robustness.md, .json and the heat map")
+    a = p.parse_args(argv)
+
+    cells = R.default_cells(a.push_speed)
+    if a.list:
+        print("\n".join(c.name for c in cells))
+        return 0
+    if a.cells:
+        known = {c.name: c for c in cells}
+        missing = [c for c in a.cells if c not in known]
+        if missing:
+            p.error(f"unknown cell(s) {missing}; --list shows them")
+        cells = [known[c] for c in a.cells]
+    policies = {}
+    for spec in a.policy or ["g1_soft_default=policies/g1_soft_default.pt"]:
+        label, sep, path = spec.partition("=")
+        if not sep:
+            label, path = Path(spec).stem, spec
+        policies[label] = path
+    results = R.evaluate(policies, cells, num_envs=a.num_envs, device=a.device, steps=a.steps, push_phase=a.push_phase,
+                         seed=a.seed, obs_noise=not a.no_obs_noise)
+    print(R.markdown_table(results))
+    print("[robustness] wrote " + ", ".join(str(x) for x in R.write_outputs(results, a.out)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
