@@ -51,9 +51,17 @@ def _uniform_like(env, shape: tuple[int, ...], low: float, high: float) -> torch
     return low + (high - low) * torch.rand((env.num_envs, *shape), device=env.device)
 
 
-def _bodies(env, names) -> list[int]:
-    """Body ids of ``names`` (None: every body but the world)."""
-    m = env.mj_model
+def _bodies(env, names) -> torch.Tensor:
+    """Body ids of ``names`` (None: every body but the world), a cached index tensor on the env's device (no
+    host-to-device copy per call)."""
+    cache = env.__dict__.setdefault("_body_ids", {})
+    key = None if names is None else tuple(names)
+    if key not in cache:
+        cache[key] = torch.as_tensor(_body_ids(env.mj_model, names), dtype=torch.long, device=env.device)
+    return cache[key]
+
+
+def _body_ids(m, names) -> list[int]:
     if names is None:
         return list(range(1, m.nbody))
     import mujoco
