@@ -30,7 +30,10 @@ class ResidualJointPosition:
 
     def apply(self):
         self.target = self.env.command_manager.get_term(self.command).joint_pos_target
-        self.env.sim.ctrl[:] = (self.target + self.scale * self._action).clamp(self.low, self.high)
+        a = self._action
+        for transform in self.env.action_transforms:  # e.g. action latency; env.actions stays the policy's
+            a = transform(self.env, a)
+        self.env.sim.ctrl[:] = (self.target + self.scale * a).clamp(self.low, self.high)
 
     def reset(self, mask: torch.Tensor):
         hold = self.env.reset_qpos[:, self._joints].clamp(self.low, self.high)

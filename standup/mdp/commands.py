@@ -62,6 +62,8 @@ class ReferenceMotion:
         self.index = idx.clamp(max=self.num_frames - 1)
         self.qpos = self.motion_qpos[self.index]
         self.qvel = self.motion_qvel[self.index]
+        for transform in self.env.reference_transforms:  # e.g. each world's reference turned with its start pose
+            self.qpos, self.qvel = transform(self.env, self.qpos, self.qvel)
         self.phase = self.index.to(torch.float32) / max(1, self.num_frames - 1)
 
     def update(self, stage: str):
