@@ -167,8 +167,9 @@ def test_reset_events_sample_start_frames_and_noise():
     assert float(noise_q.std()) == pytest.approx(0.03, rel=0.05)
     assert float(env.reset_qvel.std()) == pytest.approx(0.1, rel=0.05)
     assert (env.reset_qpos[:, :7] == env.motion_qpos[env.start_frame.clamp(max=9)][:, :7]).all()  # root untouched
-    events.reset_to_reference(env, mask, start_frames=10)  # every frame of the 10-frame reference
-    assert set(env.start_frame[mask].tolist()) == set(range(10))
+    for every in (10, -1):  # every frame of the 10-frame reference
+        events.reset_to_reference(env, mask, start_frames=every)
+        assert set(env.start_frame[mask].tolist()) == set(range(10))
     for bad in (0, 11):
         with pytest.raises(ValueError, match=f"start_frames={bad} must be in \\[1, 10\\].*10 frames"):
             events.reset_to_reference(env, mask, start_frames=bad)

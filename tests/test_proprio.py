@@ -80,7 +80,7 @@ def test_proprio_observation_does_not_see_yaw_or_position(model):
     frame = RootFrame(env, torch.tensor([0.2, 0.1]))
     frame.yaw, frame.offset = torch.tensor([0.5, -1.0, 3.0, 2.0]), torch.randn(4, 2)
     env.qpos, env.qvel = frame.apply(env.qpos, env.qvel)
-    frame(env)  # the reference turns with it
+    env.ref_qpos, env.ref_qvel = frame(env, env.ref_qpos, env.ref_qvel)  # the reference turns with it (the hook)
     torch.testing.assert_close(group.compute(), before, atol=2e-5, rtol=0)
     env.qpos[:, 2] += 0.3  # root height
     env.qvel[:, :3] += 1.0  # world linear velocity

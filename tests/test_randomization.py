@@ -157,7 +157,7 @@ def test_push_is_limited_to_its_phase_window(env, push):
     e = env
     e.reset()
     all_worlds = torch.ones(N, dtype=torch.bool)
-    e.phase = torch.tensor([0.1, 0.5, 0.9])
+    e.reference.phase = torch.tensor([0.1, 0.5, 0.9])  # the reference command term owns the phase
     before = e.qvel.clone()
     if push == "horizontal":
         R.push_horizontal(e, all_worlds, speed_range=(1.0, 1.0), phase_range=(0.2, 0.8))

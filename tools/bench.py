@@ -147,6 +147,18 @@ def wrap_training(prof, runner, env) -> None:
     prof.count_syncs()
 
 
+def timed_learn(runner, iters, device, quiet) -> float:
+    """Seconds for ``runner.learn(iters)`` (device synchronised before and after; console output to ``quiet``)."""
+    import contextlib
+
+    sync(device)
+    t = time.perf_counter()
+    with contextlib.redirect_stdout(quiet):
+        runner.learn(iters)
+    sync(device)
+    return time.perf_counter() - t
+
+
 def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=100, logging=True):
     """End-to-end PPO (collection + update) at ``n`` worlds, g1_hard, and in the same process the raw
     MuJoCo Warp rate of the same model and world count. Then, if ``profile`` is not "off", the same
@@ -171,12 +183,7 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
         if logging:
             production_logging(runner)
         runner.learn(1)  # warm-up
-    sync(env.device)
-    t = time.perf_counter()
-    with contextlib.redirect_stdout(quiet):
-        runner.learn(iters)
-    sync(env.device)
-    dt = time.perf_counter() - t
+    dt = timed_learn(runner, iters, env.device, quiet)
     steps = n * task.agent.num_steps_per_env * iters
     out = {"worlds": n, "iters": iters, "frame_skip": fs, "steps_per_s": steps / dt, "raw": raw,
            "iter_ms": 1e3 * dt / iters, "logging": logging}
@@ -186,12 +193,7 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
         prof = Profiler(env.device, mode)
         wrap_training(prof, runner, env)
         try:
-            sync(env.device)
-            t = time.perf_counter()
-            with contextlib.redirect_stdout(quiet):
-                runner.learn(iters)
-            sync(env.device)
-            pdt = time.perf_counter() - t
+            pdt = timed_learn(runner, iters, env.device, quiet)
         finally:
             prof.restore()
         out.update(profiled_iter_ms=1e3 * pdt / iters, profile_mode=prof.mode)

@@ -16,14 +16,17 @@ from standup.managers.terms import register, writes_model_fields
 def reset_to_reference(env, mask: torch.Tensor, start_frames: int = 6, first_frame: int = 0):
     """Start from a reference frame drawn uniformly from the ``start_frames`` frames from ``first_frame`` on
     (the paper: the first 6; the number of reference frames: reference-state initialisation along the whole
-    motion; ``first_frame=k, start_frames=1``: from frame k, e.g. to see where along the motion a policy fails)."""
+    motion, or -1 for every frame from ``first_frame`` on, whatever the motion's length; ``first_frame=k,
+    start_frames=1``: from frame k, e.g. to see where along the motion a policy fails)."""
     num_frames = len(env.motion_qpos)
     if not 0 <= first_frame < num_frames:
         raise ValueError(f"reset_to_reference: first_frame={first_frame} must be in [0, {num_frames - 1}] "
                          f"(the reference motion has {num_frames} frames)")
+    if start_frames == -1:
+        start_frames = num_frames - first_frame
     if not 1 <= start_frames <= num_frames - first_frame:  # a CUDA index past the end is a device-side assert
         raise ValueError(f"reset_to_reference: start_frames={start_frames} must be in [1, {num_frames - first_frame}] "
-                         f"(the reference motion has {num_frames} frames, first_frame={first_frame})")
+                         f"(the reference motion has {num_frames} frames, first_frame={first_frame}), or -1 for all of them")
     frames = torch.randint(first_frame, first_frame + start_frames, (env.num_envs,), device=env.device)
     env.start_frame = torch.where(mask, frames, env.start_frame)
     env.reset_qpos[:] = env.motion_qpos[env.start_frame]
