@@ -1,6 +1,7 @@
 """Small tools: the jsonl log writer, tools/run_summary.py, tools/ship_policy.py."""
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -167,3 +168,24 @@ def test_convert_motion_never_overwrites_its_input(tmp_path):
     p = tool("tools/convert_motion.py", str(clip), str(tmp_path / "b.txt"))
     assert p.returncode == 2 and "must end in .npz" in p.stderr and not (tmp_path / "b.txt").exists()
     assert clip.read_bytes() == before
+
+
+def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
+    clip = tmp_path / "clip.npz"
+    clip.write_bytes(b"")  # only its existence is checked in a dry run
+    env = dict(os.environ, DRY="1", CLIP=str(clip), CELLS="default rsi mb48 track", SEEDS="1 2")
+    p = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    lines = p.stdout.splitlines()
+    assert len(lines) == 8 and all(line.endswith(("reproduce.sh default", f"reproduce.sh {clip}")) for line in lines)
+    rsi = [x for x in lines if "rsi_seed2" in x][0]
+    assert 'HARD_ARGS="env.events.start_frame.params.start_frames=-1"' in rsi and "seed=2" in rsi
+    mb = [x for x in lines if "mb48_seed1" in x][0]
+    assert 'HARD_ARGS=""' in mb and "agent.num_mini_batches=48" in mb  # both stages
+    assert [x for x in lines if "track_seed1" in x][0].startswith('STAGES="ablation"')
+    bad = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="nope"), capture_output=True,
+                         text=True, timeout=60)
+    assert bad.returncode == 2 and "unknown cell 'nope'" in bad.stderr
+    missing = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="paper", CLIP="/no/clip.npz"),
+                             capture_output=True, text=True, timeout=60)
+    assert missing.returncode == 2 and "not found" in missing.stderr

@@ -7,14 +7,22 @@
 #   CLIP=clip_bal.npz bash tools/study.sh                         # every cell, seed 1
 #   CELLS="paper ssc" SEEDS="1 2" DEADLINE=540 bash tools/study.sh  # two cells, two seeds, stop after 540 s
 #
-# CLIP: the clip as converted (python tools/convert_motion.py <clip.csv> clip_bal.npz --height balanced).
+# The clip as converted, once per preprocessing (python tools/convert_motion.py <clip.csv> <out>.npz --height H):
+#   CLIP (clip_bal.npz, H=balanced), CLIP_GROUND (clip_ground.npz, H=ground), CLIP_NONE (clip_none.npz, H=none:
+#   the authors' alignment, translation and rotation onto the 'fallen' keyframe only).
 # Cells (hard-stage settings; the soft stage and the evaluations always start from the first frames):
-#   default  the project's default motion, the paper's protocol (re-ships policies/g1_*_default)
-#   ablation the default motion, tracking reward only (STAGES=ablation)
-#   paper    the clip, start frame from its first 6 frames (the paper)
-#   rsi      the clip, start frame drawn over the whole clip (reference-state initialisation)
-#   ssc      the clip, start-state curriculum: the whole clip at first, the first 6 frames from 70 % of training
-# RESULTS_ROOT (logs/study), TRAIN_ARGS / PLAY_ARGS / STAT_WORLDS pass through to reproduce.sh.
+#   default   the project's default motion, the paper's protocol (re-ships policies/g1_*_default)
+#   ablation  the default motion, tracking reward only (re-ships policies/ablation_track_only_soft)
+#   paper     the clip (balanced), start frame from its first 6 frames (the paper)
+#   rsi       start frame drawn over the whole clip (reference-state initialisation; start_frames=-1)
+#   ssc       start-state curriculum: the whole clip at first, the first 6 frames from 70 % of training on
+#   ground    preprocessing: height=ground instead of balanced       authors  preprocessing: height=none
+#   mb48      PPO: 48 minibatches of 2048 samples (the paper's SB3 minibatch; ~12x the gradient steps), both stages
+#   fixedlr   PPO: fixed learning rate 3e-4 in the hard stage instead of KL-adaptive
+#   fric06    contact: floor friction 0.6 (the authors' foot friction), both stages
+#   track     the tracking-only ablation on the clip (the paper's ablation is on the clip)
+# RESULTS_ROOT (logs/study), TRAIN_ARGS / PLAY_ARGS / STAT_WORLDS pass through to reproduce.sh; DRY=1 prints
+# each cell's reproduce.sh command instead of running it.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 CELLS=${CELLS:-default ablation paper rsi ssc}
@@ -22,31 +30,43 @@ SEEDS=${SEEDS:-1}
 ROOT=${RESULTS_ROOT:-logs/study}
 CLIP=${CLIP:-clip_bal.npz}
 mkdir -p "$ROOT"
-cell() {  # cell <name> -> "<motion> <stages> <hard args>"
+cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<every-stage args>"
   case $1 in
-    default)  echo "default complete" ;;
-    ablation) echo "default ablation" ;;
-    paper)    echo "$CLIP complete" ;;
-    rsi)      echo "$CLIP complete env.events.start_frame.params.start_frames=-1" ;;
-    ssc)      echo "$CLIP complete +env.curriculum.start_state={func:anneal_start_frames,params:{until:0.7}}" ;;
-    *) echo "[study] unknown cell '$1' (known: default ablation paper rsi ssc)" >&2; return 2 ;;
+    default)  echo "default|complete||" ;;
+    ablation) echo "default|ablation||" ;;
+    paper)    echo "$CLIP|complete||" ;;
+    rsi)      echo "$CLIP|complete|env.events.start_frame.params.start_frames=-1|" ;;
+    ssc)      echo "$CLIP|complete|+env.curriculum.start_state={func:anneal_start_frames,params:{until:0.7}}|" ;;
+    ground)   echo "${CLIP_GROUND:-clip_ground.npz}|complete||" ;;
+    authors)  echo "${CLIP_NONE:-clip_none.npz}|complete||" ;;
+    mb48)     echo "$CLIP|complete||agent.num_mini_batches=48" ;;
+    fixedlr)  echo "$CLIP|complete|agent.schedule=fixed|" ;;
+    fric06)   echo "$CLIP|complete||env.floor.friction=[0.6,0.005,0.0001]" ;;
+    track)    echo "$CLIP|ablation||" ;;
+    *) echo "[study] unknown cell '$1' (known: default ablation paper rsi ssc ground authors mb48 fixedlr fric06 track)" >&2
+       return 2 ;;
   esac
 }
 pids=()
 for c in $CELLS; do
   spec=$(cell "$c") || exit 2
-  read -r motion stages hard <<< "$spec"
+  IFS='|' read -r motion stages hard every <<< "$spec"
   if [ "$motion" != default ] && [ ! -f "$motion" ]; then echo "[study] $c: CLIP=$motion not found" >&2; exit 2; fi
   for s in $SEEDS; do
     out="$ROOT/${c}_seed$s"
+    if [ -n "${DRY:-}" ]; then
+      echo "STAGES=\"$stages\" RESULTS=$out HARD_ARGS=\"$hard\" TRAIN_ARGS=\"seed=$s logger=jsonl $every\" bash tools/reproduce.sh $motion"
+      continue
+    fi
     mkdir -p "$out"
-    ( STAGES="$stages" RESULTS="$out" HARD_ARGS="$hard" TRAIN_ARGS="seed=$s logger=jsonl ${TRAIN_ARGS:-}" \
+    ( STAGES="$stages" RESULTS="$out" HARD_ARGS="$hard" TRAIN_ARGS="seed=$s logger=jsonl $every ${TRAIN_ARGS:-}" \
         PLAY_ARGS="video=false snapshots=0 plots=false ${PLAY_ARGS:-}" bash tools/reproduce.sh "$motion" >> "$out/study.log" 2>&1
       echo "[study] $c seed $s: rc=$?" >> "$out/study.log" ) &
     pids+=($!)
     sleep "${STAGGER:-20}"  # the first pipeline compiles the Warp kernels into the shared cache
   done
 done
+[ -n "${DRY:-}" ] && exit 0
 rc=0
 for p in "${pids[@]}"; do wait "$p" || rc=1; done
 for f in "$ROOT"/*/study.log; do tail -1 "$f"; done
