@@ -162,6 +162,50 @@ def test_plain_mujoco_agrees_with_the_warp_env_over_the_first_0_2_s(floor, actor
     assert abs(env.qpos[0, 2].item() - sim.data.qpos[2]) < 1e-3
 
 
+def test_g1_robust_exports_its_actor_and_runs_in_plain_mujoco(tmp_path):
+    """A 1-iteration g1_robust checkpoint (proprioceptive actor, 155 inputs; privileged critic, 259): the export
+    is the actor's (its normaliser, its MLP), the layout tiles 155 with the IMU/encoder blocks and their training
+    noise, and sim2sim's first observation is the Warp env's (no noise, no randomisation, frame 0)."""
+    from standup.deploy import sim2sim as S
+    from standup.deploy.export import actor_actions, export, load_actor
+    from standup.envs.standup_env import StandUpEnv
+    from standup.jobs.play import build_task, checkpoint_and_config, set_reset_noise
+    from standup.tasks.mdp_tables import PROPRIO_NOISE
+
+    run = tmp_path / "run"
+    run_tool(str(ROOT / "tools" / "train.py"), "task=g1_robust", "device=cpu", "agent.num_envs=2",
+             "agent.max_iterations=1", "agent.num_steps_per_env=4", "logger=jsonl", f"checkpoint_dir={run}")
+    saved = torch.load(run / "model_0.pt", weights_only=True)
+    assert saved["critic_state_dict"]["obs_normalizer._mean"].shape[-1] == 259
+    spec = export(run, tmp_path / "exp")
+    obs = spec["observation"]
+    assert obs["size"] == sum(b["size"] for b in obs["blocks"]) == 155 == spec["network"]["input_shape"][1]
+    assert [b["term"] for b in obs["blocks"]][:4] == ["projected_gravity", "base_ang_vel", "joint_pos", "joint_vel"]
+    assert {b["name"]: b["noise_std"] for b in obs["blocks"] if b["noise_std"]} == PROPRIO_NOISE
+    assert "IMU" in obs["blocks"][0]["sensors"] and "gyro" in obs["blocks"][1]["sensors"]
+    assert spec["task"]["name"] == "g1_robust" and spec["checked"]["onnx_max_abs_diff"] <= 1e-5
+
+    ckpt, cfg = checkpoint_and_config(str(run))
+    task = build_task(cfg, {})
+    actor = load_actor(ckpt, task.agent)
+    torch.testing.assert_close(actor.obs_normalizer.mean, saved["actor_state_dict"]["obs_normalizer._mean"][0])
+    sim = S.load(tmp_path / "exp")
+    recorded = [sim.reset()]
+    for _ in range(5):
+        recorded.append(sim.step(sim.policy(recorded[-1])))
+    recorded = np.stack(recorded).astype(np.float32)
+    ref = actor_actions(actor, torch.as_tensor(recorded)).numpy()
+    d_onnx = np.abs(np.stack([sim.policy(o) for o in recorded]) - ref).max()
+    assert d_onnx <= 1e-5 and np.abs(ref).max() > 0.01, d_onnx  # measured 1.2e-7
+
+    set_reset_noise(task, 0.0, 0.0, 1)  # the evaluation reset; no randomisation, no sensor noise
+    task.env.events = {k: v for k, v in task.env.events.items() if k in ("start_frame", "joint_noise", "velocity_noise")}
+    task.env.observations["policy"].noise = {}
+    env = StandUpEnv(task.env, num_envs=1, device="cpu")
+    d_first = np.abs(env.reset()["policy"][0].numpy() - recorded[0]).max()
+    assert d_first <= 1e-5, d_first  # measured 4.6e-8
+
+
 def run_tool(*args, cwd=ROOT):
     p = subprocess.run([sys.executable, *args], cwd=cwd, capture_output=True, text=True, timeout=600, check=False)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]

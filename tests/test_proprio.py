@@ -45,7 +45,8 @@ def _state(model, n=4, seed=0):
         return q, torch.randn(n, model.nv, generator=g)
     (q, v), (rq, rv) = rand_state(), rand_state()
     return SimpleNamespace(num_envs=n, device=torch.device("cpu"), qpos=q, qvel=v, ref_qpos=rq, ref_qvel=rv,
-                           phase=torch.rand(n, generator=g), actions=torch.rand(n, model.nu, generator=g))
+                           phase=torch.rand(n, generator=g), actions=torch.rand(n, model.nu, generator=g),
+                           prev_actions=torch.rand(n, model.nu, generator=g))
 
 
 def test_projected_gravity_of_a_pitched_pelvis():
@@ -135,3 +136,28 @@ def test_g1_robust_trains_one_iteration_with_two_observation_groups(tmp_path):
     critic_in = [v for k, v in saved["critic_state_dict"].items() if k.endswith("0.weight")][0].shape[1]
     assert (actor_in, critic_in) == (155, 259)
     assert "task_name: g1_robust" in (run / "config.yaml").read_text()
+
+
+@pytest.mark.parametrize("delay", [0, 1])
+def test_deploy_blocks_equal_the_torch_terms(model, delay):
+    """standup/deploy/observation.py's numpy blocks (float64) rebuild the g1_robust actor observation term by term."""
+    from standup.deploy import observation as D
+
+    env = _state(model, n=8, seed=3)
+    for k in ("qpos", "qvel", "ref_qpos", "ref_qvel", "phase", "actions", "prev_actions"):
+        setattr(env, k, getattr(env, k).double())
+    terms = dict(t.proprio_observations()["policy"].terms)
+    terms["last_action"] = t.T("last_action", {"delay": delay})
+    blocks = D.layout(terms)
+    assert sum(b["size"] for b in blocks) == 155
+    group = ObservationGroup(terms, env)
+    for i in range(env.num_envs):
+        n = lambda x: x[i].numpy()
+        s = D.State(qpos=n(env.qpos), qvel=n(env.qvel), ref_qpos=n(env.ref_qpos), ref_qvel=n(env.ref_qvel),
+                    stand_qpos=np.zeros(model.nq), phase=float(env.phase[i]), action=n(env.actions),
+                    prev_action=n(env.prev_actions))
+        for b in blocks:
+            ref = group._call(b["name"])[i].reshape(-1).numpy()
+            np.testing.assert_allclose(D.block_of(b["term"], b["params"]).fn(s), ref, rtol=0, atol=1e-12,
+                                       err_msg=b["name"])
+        np.testing.assert_allclose(D.build(blocks, s), group.compute()[i].numpy(), rtol=0, atol=1e-12)

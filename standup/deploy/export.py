@@ -27,8 +27,8 @@ def load_actor(checkpoint: str | Path, agent) -> torch.nn.Module:
     saved = torch.load(str(checkpoint), map_location="cpu", weights_only=True)
     if "actor_state_dict" not in saved:
         raise ValueError(f"{checkpoint} is not an rsl_rl checkpoint (no actor_state_dict; has {sorted(saved)})")
-    sd = saved["actor_state_dict"]
-    weights = sorted(k for k in sd if k.startswith("mlp.") and k.endswith(".weight"))
+    sd = saved["actor_state_dict"]  # the actor's own normaliser and MLP (a critic may read another group)
+    weights = sorted((k for k in sd if k.startswith("mlp.") and k.endswith(".weight")), key=lambda k: int(k.split(".")[1]))
     obs_size, num_actions = int(sd[weights[0]].shape[1]), int(sd[weights[-1]].shape[0])
     actor = MLPModel(TensorDict({"policy": torch.zeros(1, obs_size)}, batch_size=[1]), {"actor": ["policy"]}, "actor",
                      num_actions, list(agent.hidden_dims), agent.activation, agent.obs_normalization,

@@ -1,7 +1,9 @@
 """The policy observation in numpy, block by block, as ``standup/mdp/observations.py`` builds it on the GPU.
 
 Each block is named by the observation term that makes it in training (``tasks/mdp_tables.py``); its
-size and units go into ``policy.json`` and a runtime rebuilds the vector from that layout.
+size and units go into ``policy.json`` and a runtime rebuilds the vector from that layout. The paper's
+terms (g1_hard, g1_soft) and the proprioceptive ones of g1_robust's actor (IMU gravity and gyro, encoders,
+reference, clock, last action); a privileged critic group is never exported.
 """
 
 from __future__ import annotations
@@ -18,8 +20,8 @@ NJ = 29  # actuated joints
 class State:
     """Everything the observation reads at one policy step (MuJoCo conventions, float64)."""
 
-    qpos: np.ndarray  # (36,) root x y z [m, world], root quat w x y z [world], 29 joints [rad]
-    qvel: np.ndarray  # (35,) root linear velocity [m/s, world], root angular velocity [rad/s, body], joints [rad/s]
+    qpos: np.ndarray  # (36,) root x y z [m, world], root (pelvis) quat w x y z [world], 29 joints [rad]
+    qvel: np.ndarray  # (35,) root linear velocity [m/s, world], pelvis angular velocity [rad/s, pelvis frame], joints [rad/s]
     ref_qpos: np.ndarray  # (36,) reference frame i_t
     ref_qvel: np.ndarray  # (35,)
     stand_qpos: np.ndarray  # (36,) the `stand` keyframe
@@ -41,7 +43,17 @@ _ROOT_V = ("root linear velocity x y z [m/s, world frame], root angular velocity
            "29 joint velocities [rad/s]")
 _JOINTS = "joint encoders"
 _BASE_Q = "root height (not measured on a G1: state estimation), orientation (IMU, yaw drifts), joint encoders"
+_IMU_Q = "IMU orientation (pelvis; only its tilt is used, yaw may drift)"
 _BASE_V = "world linear velocity (not measured on a G1: state estimation), IMU gyro, joint encoders"
+
+def gravity_in_frame(quat: np.ndarray) -> np.ndarray:
+    """R(quat)^T (0, 0, -1): world gravity's direction in the frame of orientation ``quat`` (w x y z), as
+    ``standup.torch_math.quat_rotate_inverse`` computes it."""
+    w, u = quat[0], -np.asarray(quat[1:], dtype=np.float64)
+    v = np.array([0.0, 0.0, -1.0])
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
 
 BLOCKS: dict[str, Block] = {
     "base_qpos": Block(34, _ROOT_Q, _BASE_Q, lambda s: s.qpos[2:]),
@@ -54,6 +66,19 @@ BLOCKS: dict[str, Block] = {
     "phase": Block(1, "i_t / (N - 1), reference progress [0, 1]", "the controller's clock", lambda s: np.array([s.phase])),
     "last_action": Block(NJ, "the action just applied, clip(a_t, -1, 1) (0 after a reset) [1]", "the controller",
                          lambda s: s.action),
+    # proprioceptive terms (g1_robust's actor, tasks/mdp_tables.py: proprio_observations): what a G1 measures
+    "projected_gravity": Block(3, "gravity direction R_pelvis^T (0, 0, -1) in the pelvis frame, unit [1] "
+                               "((0, 0, -1) upright; no yaw)", _IMU_Q, lambda s: gravity_in_frame(s.qpos[3:7])),
+    "base_ang_vel": Block(3, "pelvis angular velocity x y z [rad/s, pelvis frame]", "IMU gyro (pelvis)",
+                          lambda s: s.qvel[3:6]),
+    "joint_pos": Block(NJ, "q, 29 joint angles [rad]", _JOINTS, lambda s: s.qpos[7:]),
+    "joint_vel": Block(NJ, "qdot, 29 joint velocities [rad/s]", _JOINTS, lambda s: s.qvel[6:]),
+    "ref_joint_pos": Block(NJ, "q_ref, 29 reference joint angles [rad]", "reference motion file",
+                           lambda s: s.ref_qpos[7:]),
+    "ref_joint_vel": Block(NJ, "qdot_ref, 29 reference joint velocities [rad/s]", "reference motion file",
+                           lambda s: s.ref_qvel[6:]),
+    "ref_projected_gravity": Block(3, "gravity direction in the reference pelvis frame, R_ref^T (0, 0, -1) [1]",
+                                   "reference motion file", lambda s: gravity_in_frame(s.ref_qpos[3:7])),
 }
 # Parameters a block accepts, and the block they select: last_action with delay 1 is the action before the
 # one just applied (policies trained before the last-action fix observed that; see standup/mdp/observations.py).
@@ -74,8 +99,10 @@ def block_of(term: str, params: dict) -> Block:
     return BLOCKS[term]
 
 
-def layout(terms: dict) -> list[dict]:
-    """``[{name, term, start, stop, size, units, sensors}]`` for an observation group's ``{name: TermCfg}``."""
+def layout(terms: dict, noise: dict | None = None) -> list[dict]:
+    """``[{name, term, start, stop, size, units, sensors, noise_std}]`` for an observation group's
+    ``{name: TermCfg}``; ``noise`` is the group's training-time sensor noise (term name -> std), recorded only."""
+    noise = dict(noise or {})
     out, start = [], 0
     for name, term in terms.items():
         func, params = _func_params(term)
@@ -83,7 +110,7 @@ def layout(terms: dict) -> list[dict]:
             raise KeyError(f"observation term {name!r} uses {func!r}, which has no deploy block; known: {sorted(BLOCKS)}")
         b = block_of(func, params)
         out.append(dict(name=name, term=func, params=params, start=start, stop=start + b.size, size=b.size,
-                        units=b.units, sensors=b.sensors))
+                        units=b.units, sensors=b.sensors, noise_std=float(noise.get(name, 0.0))))
         start += b.size
     return out
 

@@ -100,6 +100,8 @@ class Sim2Sim:
         return self.observation()
 
     def observation(self) -> np.ndarray:
+        """policy.json's blocks from MjData: the IMU blocks read the pelvis (free root) orientation qpos[3:7] and its
+        pelvis-frame angular velocity qvel[3:6]. No sensor noise (policy.json's noise_std is training-time only)."""
         s = O.State(qpos=self.data.qpos.copy(), qvel=self.data.qvel.copy(), ref_qpos=self.ref_qpos,
                     ref_qvel=self.ref_qvel, stand_qpos=self.stand_qpos, phase=self.phase, action=self.action,
                     prev_action=self.prev_action)

@@ -40,7 +40,8 @@ def make_spec(task, model: mujoco.MjModel, motion, motion_file: Path, obs_size: 
 
     env = task.env
     idx = RobotIndex.from_model(model)
-    blocks = O.layout(env.observations["policy"].terms)
+    group = env.observations["policy"]  # the actor's input; a privileged "critic" group is training-only
+    blocks = O.layout(group.terms, getattr(group, "noise", None))
     O.check_layout(blocks, obs_size)
     if num_actions != model.nu:
         raise ValueError(f"the policy has {num_actions} outputs, the robot {model.nu} actuators")
@@ -71,7 +72,10 @@ def make_spec(task, model: mujoco.MjModel, motion, motion_file: Path, obs_size: 
                    "reference_frame": "i_t = start + round(t * fps) with t = steps * control_dt (float32), "
                                       "held at the last frame; phase = i_t / (frames - 1)",
                    "episode_steps": math.ceil(motion.duration / control_dt) + int(round(env.stand_time / control_dt))},
-        "observation": {"size": obs_size, "dtype": "float32", "blocks": blocks},
+        "observation": {"size": obs_size, "dtype": "float32", "group": "policy", "blocks": blocks,
+                        "noise": "noise_std: the std of the Gaussian sensor noise added to each element of a block in "
+                                 "training (domain randomisation); a runtime adds none",
+                        "critic": "not exported" if "critic" in env.observations else "none (the actor's input)"},
         "reference": {"spec": str(env.motion), "file": motion_file.name, "sha256": sha256(motion_file),
                       "frames": motion.num_frames, "fps": float(motion.fps), "duration_s": float(motion.duration),
                       "height": str(env.motion_height), "start_frame": 0},
