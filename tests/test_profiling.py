@@ -144,3 +144,38 @@ def test_episode_logger_keeps_rsl_rls_buffers_without_per_step_host_syncs():
     assert torch.equal(ours.cur_reward_sum, ref.cur_reward_sum)
     assert torch.equal(ours.cur_episode_length, ref.cur_episode_length)
     assert ours.ep_extras == ref.ep_extras and len(ours.ep_extras) == 7
+
+
+def test_bench_split_has_no_per_step_nan_check_host_syncs():
+    """tools/bench.py's training split on a toy env: rsl_rl's check_nan (72 host syncs an iteration at 24
+    steps) does not run; the RolloutFlag that replaces it runs every step with none, read by the guard."""
+    import contextlib
+    import importlib.util
+    import io
+
+    from test_reliability import ExplodingEnv
+
+    from standup.config import AgentCfg
+    from standup.jobs.training import StandUpRunner, rsl_rl_cfg
+
+    spec = importlib.util.spec_from_file_location("bench", ROOT / "tools" / "bench.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    agent = AgentCfg(num_envs=4, num_steps_per_env=6, hidden_dims=[8], num_mini_batches=2)
+    env = ExplodingEnv(calm_steps=10**9)
+    with contextlib.redirect_stdout(io.StringIO()):
+        runner = StandUpRunner(env, rsl_rl_cfg(agent, logger="jsonl"), log_dir=None, device="cpu")
+        bench.production_logging(runner)
+        prof = Profiler("cpu")
+        bench.wrap_training(prof, runner, env)
+        try:
+            runner.learn(2)
+        finally:
+            prof.restore()
+    rows = {r["section"]: r for r in prof.rows(2)}
+    assert rows.get("rsl_rl check_nan (per step)", {"syncs": 0})["syncs"] == 0
+    flag = rows["NaN/inf flag, obs + rewards (per step, on device)"]
+    assert flag["calls"] == 6 and flag["syncs"] == 0
+    guard = rows["NaN guard on rollout flag + losses (per iteration)"]
+    assert guard["calls"] == 1 and guard["syncs"] == 1  # flags and policy std in one copy
+    assert rows["rollout storage (alg.process_env_step)"]["calls"] == 6

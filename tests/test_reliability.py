@@ -178,6 +178,60 @@ def test_nan_losses_stop_training_naming_the_iteration():
     assert "the last finite iteration was 0" in msg, msg
 
 
+class NanRewardEnv(ExplodingEnv):
+    """ExplodingEnv whose reward is NaN for one world at one step (``nan_step``, counted from 1), finite otherwise."""
+
+    def __init__(self, nan_step, num_envs=4):
+        super().__init__(num_envs=num_envs, calm_steps=10**9)
+        self.nan_step = nan_step
+
+    def step(self, actions):
+        obs, reward, dones, extras = super().step(actions)
+        if self.steps == self.nan_step:
+            reward[1] = float("nan")
+        return obs, reward, dones, extras
+
+
+def test_nan_reward_in_the_rollout_stops_training_naming_the_iteration_without_per_step_host_syncs():
+    from standup.jobs.training import RolloutFlag
+    from standup.profiling import Profiler
+
+    agent = AgentCfg(num_envs=4, num_steps_per_env=4, hidden_dims=[8], num_mini_batches=2)
+    env = NanRewardEnv(nan_step=7)  # iteration 1's third step
+    runner = StandUpRunner(env, rsl_rl_cfg(agent, logger="jsonl"), log_dir=None, device="cpu")
+    with Profiler("cpu") as prof:
+        prof.wrap(env, "step", "env.step")
+        prof.wrap(RolloutFlag, "step", "flag")
+        prof.count_syncs()
+        with pytest.raises(RuntimeError) as err:  # standup.jobs.training.NonFiniteTrainingError
+            runner.learn(num_learning_iterations=5)
+    msg = str(err.value)
+    assert "training stopped at iteration 1: non-finite rewards from the env" in msg, msg
+    assert "observations" not in msg and "the last finite iteration was 0" in msg, msg
+    # the flag is on the device: the per-step parts of the rollout wait for nothing
+    assert prof.calls["flag"] == 8 and prof.calls["env.step"] == 8
+    assert not prof.syncs.get("flag") and not prof.syncs.get("env.step")
+    assert "update" not in vars(runner.alg) and "process_env_step" not in vars(runner.alg)
+
+
+def test_nan_observation_is_named_and_rsl_rls_per_step_check_is_off():
+    class NanObsEnv(NanRewardEnv):
+        def step(self, actions):
+            self.steps += 1
+            obs = self.get_observations()
+            if self.steps == self.nan_step:
+                obs["policy"][0, 2] = float("inf")  # rsl_rl's check_nan (isnan) would not see this one
+            return obs, torch.ones(self.num_envs), torch.zeros(self.num_envs, dtype=torch.long), {}
+
+    agent = AgentCfg(num_envs=4, num_steps_per_env=4, hidden_dims=[8], num_mini_batches=2)
+    cfg = rsl_rl_cfg(agent, logger="jsonl")
+    assert cfg["check_for_nan"] is False
+    runner = StandUpRunner(NanObsEnv(nan_step=2), cfg, log_dir=None, device="cpu")
+    with pytest.raises(RuntimeError, match="training stopped at iteration 0: non-finite observations 'policy' "
+                                           "from the env in the rollout"):
+        runner.learn(num_learning_iterations=3)
+
+
 # ---------------------------------------------------------------- a run from Python, resumed after a kill
 
 

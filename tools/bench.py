@@ -119,11 +119,12 @@ TRAIN_SECTIONS = (  # (object path from (runner, env), attribute, row) in the ta
     ("env.sim", "check_overflow", "overflow check (every log_interval)"),
     ("runner.alg", "act", "policy + value forward (alg.act)"),
     ("runner.alg", "process_env_step", "rollout storage (alg.process_env_step)"),
-    ("opr", "check_nan", "rsl_rl check_nan (per step)"),
+    ("opr", "check_nan", "rsl_rl check_nan (per step)"),  # off (check_for_nan=False): RolloutFlag instead
+    ("RolloutFlag", "step", "NaN/inf flag, obs + rewards (per step, on device)"),
     ("runner.logger", "process_env_step", "rsl_rl logger, per step"),
     ("runner.alg", "compute_returns", "returns + advantages"),
     ("alg_class", "update", "PPO update (alg.update)"),
-    ("FiniteGuard", "check", "NaN guard on losses (per iteration)"),
+    ("FiniteGuard", "check", "NaN guard on rollout flag + losses (per iteration)"),
     ("runner.logger", "log", "rsl_rl logger, per iteration (+ console)"),
     ("runner", "learn", "rsl_rl loop: rest"),
 )
@@ -131,13 +132,14 @@ TRAIN_SECTIONS = (  # (object path from (runner, env), attribute, row) in the ta
 
 def wrap_training(prof, runner, env) -> None:
     """Time the training loop's parts by wrapping the live objects' methods (this process only;
-    ``prof.restore()`` undoes it). The PPO update and the NaN guard are wrapped on their classes:
-    StandUpRunner.learn rebinds ``alg.update`` on the instance."""
+    ``prof.restore()`` undoes it). The PPO update and the NaN guard and flag are wrapped on their classes:
+    StandUpRunner.learn rebinds ``alg.update`` and ``alg.process_env_step`` on the instance."""
     import rsl_rl.runners.on_policy_runner as opr
 
-    from standup.jobs.training import FiniteGuard
+    from standup.jobs.training import FiniteGuard, RolloutFlag
 
-    roots = {"env": env, "runner": runner, "opr": opr, "alg_class": type(runner.alg), "FiniteGuard": FiniteGuard}
+    roots = {"env": env, "runner": runner, "opr": opr, "alg_class": type(runner.alg), "FiniteGuard": FiniteGuard,
+             "RolloutFlag": RolloutFlag}
     for path, attr, row in TRAIN_SECTIONS:
         head, *rest = path.split(".")
         obj = roots[head]

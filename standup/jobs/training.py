@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -43,7 +44,7 @@ def rsl_rl_cfg(agent: AgentCfg, logger: str = "tensorboard", wandb_project: str 
         "obs_groups": obs_groups(env_groups),
         "logger": log,
         "run_name": run_name,
-        "check_for_nan": True,
+        "check_for_nan": False,  # rsl_rl's per-step check (3 host syncs a step); StandUpRunner checks once an iteration
         "actor": actor,
         "critic": dict(model),
         "algorithm": {
@@ -69,26 +70,96 @@ def dist_info() -> tuple[int, int, int]:
 
 
 class NonFiniteTrainingError(RuntimeError):
-    """A PPO update gave a NaN/inf loss or policy std: training cannot go on from there."""
+    """The env gave NaN/inf observations or rewards, or a PPO update a NaN/inf loss or policy std: training
+    cannot go on from there."""
+
+
+def _finite(v) -> bool:
+    """A loss: rsl_rl's PPO gives floats (no sync); a tensor costs one."""
+    return math.isfinite(v) if isinstance(v, (float, int)) else bool(torch.isfinite(torch.as_tensor(v)).all())
+
+
+class RolloutFlag:
+    """Device-side "any non-finite observation / reward" flag over an iteration's rollout, no host sync.
+
+    It stands in for rsl_rl's per-step ``check_nan`` (one host sync per observation group, rewards and dones
+    at every policy step); :meth:`step` ORs each step's flags into a device tensor and :class:`FiniteGuard`
+    reads them once an iteration. It catches NaN *or* inf (rsl_rl's check: NaN only) in every observation
+    group and in the reward, as the learner receives them, plus NaN in float dones. StandUpEnv already
+    replaces non-finite observations by 0 (``ObservationManager``) and zeroes (and counts, ``nan_count``)
+    non-finite reward terms, so there the flag catches what gets past those: a weighted sum that overflows,
+    a NaN gate, an observation group built outside the managers; for any other VecEnv, everything.
+    """
+
+    def __init__(self):
+        self.names: list[str] = []
+        self.bad: torch.Tensor | None = None
+
+    def step(self, obs, rewards: torch.Tensor, dones: torch.Tensor) -> None:
+        names = [f"observations '{k}'" for k in obs.keys()] + ["rewards"]
+        flags = [~torch.isfinite(v).all() for v in obs.values()] + [~torch.isfinite(rewards).all()]
+        if dones.is_floating_point():
+            names.append("dones")
+            flags.append(torch.isnan(dones).any())
+        flags = torch.stack(flags)
+        if self.bad is None:
+            self.names, self.bad = names, flags
+        else:
+            self.bad |= flags
+
+    def take(self) -> tuple[list[str], torch.Tensor | None]:
+        """(names, device flags) since the last call; the flag starts over."""
+        out, self.bad = (self.names, self.bad), None
+        return out
 
 
 class FiniteGuard:
-    """Checks each iteration's losses and the policy's action std (one host sync per iteration)."""
+    """Checks each iteration's rollout (a :class:`RolloutFlag`), losses and the policy's action std
+    (one host sync per iteration)."""
 
     def __init__(self, first_iteration: int, last_finite: int | None = None):
         self.iteration, self.last_finite = first_iteration, last_finite
 
-    def check(self, loss_dict: dict, action_std: torch.Tensor) -> None:
-        bad = [k for k, v in loss_dict.items() if v is not None and not torch.isfinite(torch.as_tensor(v)).all()]
-        if not bool(torch.isfinite(action_std).all()):
+    def check(self, loss_dict: dict, action_std: torch.Tensor, rollout: RolloutFlag | None = None) -> None:
+        names, flags = rollout.take() if rollout is not None else ([], None)
+        std_bad = ~torch.isfinite(action_std).all()
+        flags = (torch.cat([flags.to(std_bad.device), std_bad[None]]) if flags is not None else std_bad[None]).tolist()
+        err = self._rollout_error(names, flags)
+        if err:
+            raise err
+        bad = [k for k, v in loss_dict.items() if v is not None and not _finite(v)]
+        if flags[-1]:
             bad.append("policy std")
         if bad:
-            last = "none" if self.last_finite is None else self.last_finite
             raise NonFiniteTrainingError(
                 f"training stopped at iteration {self.iteration}: non-finite {', '.join(bad)} "
-                f"({', '.join(f'{k}={v}' for k, v in loss_dict.items())}); the last finite iteration was {last} "
-                "(resume= continues from the newest checkpoint; lower the learning rate or check the rewards)")
+                f"({', '.join(f'{k}={v}' for k, v in loss_dict.items())}); the last finite iteration was "
+                f"{self._last()} (resume= continues from the newest checkpoint; lower the learning rate or check "
+                "the rewards)")
         self.last_finite, self.iteration = self.iteration, self.iteration + 1
+
+    def check_failure(self, rollout: RolloutFlag, exc: BaseException) -> None:
+        """After ``exc`` broke the iteration (e.g. torch refusing a NaN std in a PPO update fed NaN rewards):
+        raise the rollout's non-finite env outputs instead, if it had any."""
+        names, flags = rollout.take()
+        try:
+            err = flags is not None and self._rollout_error(names, flags.tolist())
+        except Exception:  # the device is broken too: keep the original error
+            return
+        if err:
+            raise err from exc
+
+    def _last(self):
+        return "none" if self.last_finite is None else self.last_finite
+
+    def _rollout_error(self, names: list[str], flags: list[bool]) -> NonFiniteTrainingError | None:
+        env_bad = [n for n, f in zip(names, flags) if f]
+        if env_bad:
+            return NonFiniteTrainingError(
+                f"training stopped at iteration {self.iteration}: non-finite {', '.join(env_bad)} from the env in "
+                f"the rollout (NaN/inf); the last finite iteration was {self._last()} (resume= continues from the "
+                "newest checkpoint; check the env's observation and reward terms)")
+        return None
 
 
 class EpisodeLogger(Logger):
@@ -159,21 +230,38 @@ class StandUpRunner(OnPolicyRunner):
             torch.cuda.set_device(local_rank)
 
     def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False) -> None:
-        """rsl_rl's loop; every PPO update's losses and the policy std are checked for NaN/inf."""
+        """rsl_rl's loop; every rollout's observations and rewards (a device-side :class:`RolloutFlag`, filled
+        at each step without a host sync, in place of rsl_rl's per-step ``check_nan``), every PPO update's
+        losses and the policy std are checked for NaN/inf once an iteration, after the update (or when an
+        error breaks the iteration: non-finite env outputs are then named as its cause)."""
         start = self.current_learning_iteration
-        guard = FiniteGuard(start, start - 1 if start > 0 else None)
-        update = self.alg.update
+        guard, rollout = FiniteGuard(start, start - 1 if start > 0 else None), RolloutFlag()
+        alg, update, process = self.alg, self.alg.update, self.alg.process_env_step
+        own = {k: vars(alg)[k] for k in ("update", "process_env_step") if k in vars(alg)}  # e.g. a profiler's
 
         def checked_update():
             losses = update()
-            guard.check(losses, self.alg.get_policy().output_std)
+            guard.check(losses, alg.get_policy().output_std, rollout)
             return losses
 
-        self.alg.update = checked_update
+        def flagged_step(obs, rewards, dones, extras):
+            rollout.step(obs, rewards, dones)
+            return process(obs, rewards, dones, extras)
+
+        alg.update, alg.process_env_step = checked_update, flagged_step
         try:
             super().learn(num_learning_iterations, init_at_random_ep_len)
+        except NonFiniteTrainingError:
+            raise
+        except Exception as exc:
+            guard.check_failure(rollout, exc)
+            raise
         finally:
-            del self.alg.update  # back to the class's method
+            for k in ("update", "process_env_step"):  # back to the class's methods (or what was set before)
+                if k in own:
+                    setattr(alg, k, own[k])
+                else:
+                    delattr(alg, k)
 
     def save(self, path: str, infos: dict | None = None) -> None:
         infos = dict(infos or {})
