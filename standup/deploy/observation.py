@@ -8,7 +8,8 @@ reference, clock, last action); a privileged critic group is never exported.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
+from functools import partial
 from typing import Callable
 
 import numpy as np
@@ -35,7 +36,8 @@ class Block:
     size: int
     units: str
     sensors: str  # what a real robot needs to provide it
-    fn: Callable[[State], np.ndarray]
+    fn: Callable[..., np.ndarray]  # fn(state, **params)
+    params: dict = field(default_factory=dict)  # parameter -> its allowed values (as the torch term takes them)
 
 
 _ROOT_Q = "root height z [m, world], root orientation quaternion w x y z [world frame], 29 joint angles [rad]"
@@ -45,6 +47,7 @@ _JOINTS = "joint encoders"
 _BASE_Q = "root height (not measured on a G1: state estimation), orientation (IMU, yaw drifts), joint encoders"
 _IMU_Q = "IMU orientation (pelvis; only its tilt is used, yaw may drift)"
 _BASE_V = "world linear velocity (not measured on a G1: state estimation), IMU gyro, joint encoders"
+
 
 def gravity_in_frame(quat: np.ndarray) -> np.ndarray:
     """R(quat)^T (0, 0, -1): world gravity's direction in the frame of orientation ``quat`` (w x y z), as
@@ -64,8 +67,11 @@ BLOCKS: dict[str, Block] = {
     "joint_vel_error": Block(NJ, "qdot - qdot_ref, 29 joints [rad/s]", _JOINTS, lambda s: s.qvel[6:] - s.ref_qvel[6:]),
     "stand_pose_error": Block(NJ, "q - q_stand, 29 joints [rad]", _JOINTS, lambda s: s.qpos[7:] - s.stand_qpos[7:]),
     "phase": Block(1, "i_t / (N - 1), reference progress [0, 1]", "the controller's clock", lambda s: np.array([s.phase])),
-    "last_action": Block(NJ, "the action just applied, clip(a_t, -1, 1) (0 after a reset) [1]", "the controller",
-                         lambda s: s.action),
+    # delay 1: the action before the one just applied, which policies trained before the last-action fix
+    # observed (standup/mdp/observations.py)
+    "last_action": Block(NJ, "the action just applied, clip(a_t, -1, 1) (delay 0), or the one before it (delay 1); "
+                         "0 after a reset [1]", "the controller",
+                         lambda s, delay=0: s.action if delay == 0 else s.prev_action, {"delay": (0, 1)}),
     # proprioceptive terms (g1_robust's actor, tasks/mdp_tables.py: proprio_observations): what a G1 measures
     "projected_gravity": Block(3, "gravity direction R_pelvis^T (0, 0, -1) in the pelvis frame, unit [1] "
                                "((0, 0, -1) upright; no yaw)", _IMU_Q, lambda s: gravity_in_frame(s.qpos[3:7])),
@@ -80,23 +86,14 @@ BLOCKS: dict[str, Block] = {
     "ref_projected_gravity": Block(3, "gravity direction in the reference pelvis frame, R_ref^T (0, 0, -1) [1]",
                                    "reference motion file", lambda s: gravity_in_frame(s.ref_qpos[3:7])),
 }
-# Parameters a block accepts, and the block they select: last_action with delay 1 is the action before the
-# one just applied (policies trained before the last-action fix observed that; see standup/mdp/observations.py).
-PARAMS = {"last_action": {"delay": (0, 1)}}
-_DELAYED_ACTION = Block(NJ, "the action before the one just applied, clip(a_{t-1}, -1, 1) (0 after a reset) [1]",
-                        "the controller", lambda s: s.prev_action)
-
-
 def block_of(term: str, params: dict) -> Block:
-    """The block of ``term`` with ``params`` (only those in PARAMS, with their allowed values)."""
-    allowed = PARAMS.get(term, {})
+    """The block of ``term`` with its ``fn`` bound to ``params`` (each checked against the block's allowed values)."""
+    b = BLOCKS[term]
     for k, v in params.items():
-        if k not in allowed or v not in allowed[k]:
+        if k not in b.params or v not in b.params[k]:
             raise ValueError(f"observation term {term!r}: params {params} are not supported by the deploy blocks "
-                             f"(supported: {allowed or 'none'})")
-    if term == "last_action" and params.get("delay", 0) == 1:
-        return _DELAYED_ACTION
-    return BLOCKS[term]
+                             f"(supported: {b.params or 'none'})")
+    return replace(b, fn=partial(b.fn, **params)) if params else b
 
 
 def layout(terms: dict, noise: dict | None = None) -> list[dict]:
@@ -122,11 +119,12 @@ def _func_params(term) -> tuple[str, dict]:
 
 
 def check_layout(blocks: list[dict], size: int) -> None:
-    """The blocks tile [0, size) in order, each with its term's size."""
+    """The blocks tile [0, size) in order, each with its term's size and parameters the block takes."""
     pos = 0
     for b in blocks:
         if b["term"] not in BLOCKS:
             raise KeyError(f"observation block {b['name']!r}: unknown term {b['term']!r}; known: {sorted(BLOCKS)}")
+        block_of(b["term"], b.get("params") or {})  # its params are ones the block takes
         if b["start"] != pos or b["stop"] - b["start"] != BLOCKS[b["term"]].size:
             raise ValueError(f"observation block {b['name']!r} spans [{b['start']}, {b['stop']}), expected "
                              f"[{pos}, {pos + BLOCKS[b['term']].size})")
@@ -137,5 +135,5 @@ def check_layout(blocks: list[dict], size: int) -> None:
 
 def build(blocks: list[dict], state: State) -> np.ndarray:
     """The observation vector (float64) for ``state``, in the layout's order."""
-    return np.concatenate([np.asarray(block_of(b["term"], b.get("params") or {}).fn(state), dtype=np.float64)
+    return np.concatenate([np.asarray(BLOCKS[b["term"]].fn(state, **(b.get("params") or {})), dtype=np.float64)
                            for b in blocks])

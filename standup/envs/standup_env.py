@@ -17,9 +17,9 @@ import torch
 from standup.config import EnvCfg
 from standup.envs.manager_based_rl_env import DEFAULT_LOG_INTERVAL, ManagerBasedRLEnv
 from standup.managers.terms import ActionTermCfg, CommandTermCfg
+from standup.mdp.commands import ROOT_VELOCITY
 
 REWARD_FRAMES = ("next", "commanded")
-REF_ROOT_VELOCITY = ("finite_difference", "zero")
 MOTION, JOINT_POS = "motion", "joint_pos"  # the names of the command and action terms
 
 
@@ -40,8 +40,8 @@ class StandUpEnv(ManagerBasedRLEnv):
                  log_interval: int = DEFAULT_LOG_INTERVAL, training_horizon: int = 0):
         if cfg.reward_frame not in REWARD_FRAMES:
             raise ValueError(f"env.reward_frame must be one of {REWARD_FRAMES}, got {cfg.reward_frame!r}")
-        if cfg.ref_root_velocity not in REF_ROOT_VELOCITY:
-            raise ValueError(f"env.ref_root_velocity must be one of {REF_ROOT_VELOCITY}, got {cfg.ref_root_velocity!r}")
+        if cfg.ref_root_velocity not in ROOT_VELOCITY:  # the command term's choices, named by the env's key
+            raise ValueError(f"env.ref_root_velocity must be one of {ROOT_VELOCITY}, got {cfg.ref_root_velocity!r}")
         super().__init__(cfg, num_envs, device, commands=command_terms(cfg), actions=action_terms(cfg),
                          log_interval=log_interval, training_horizon=training_horizon)
 
