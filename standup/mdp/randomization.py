@@ -30,12 +30,19 @@ import math
 import torch
 
 from standup.managers.terms import register, writes_model_fields
-from standup.mdp.events import _uniform
+from standup.mdp.events import _set_floor_field, _uniform
+from standup.sim import floor as floor_presets
 from standup.torch_math import quat_mul, yaw_quat
 
-# (timeconst [s], solimp dmin, solimp width [m]) of the hard and soft floor presets (standup.sim.floor)
-HARD_FLOOR = (0.02, 0.9, 0.001)
-SOFT_FLOOR = (0.1, 0.0, 0.02)
+
+def _softness(preset) -> tuple[float, float, float]:
+    """(solref time constant [s], solimp dmin, solimp width [m]) of a floor preset."""
+    return float(preset.solref[0]), float(preset.solimp[0]), float(preset.solimp[2])
+
+
+# the hard and soft presets, read from their one definition (standup.sim.floor)
+HARD_FLOOR = _softness(floor_presets.hard())
+SOFT_FLOOR = _softness(floor_presets.soft())
 
 
 def _nominal(env, field: str) -> torch.Tensor:
@@ -105,17 +112,15 @@ def floor_softness(env, mask: torch.Tensor, timeconst_range: tuple[float, float]
     dmin and width either tied to it (``floor_params_for_timeconst``: the hard preset at 0.02 s, the soft one
     at 0.1 s, continued beyond) or, given ``dmin_range`` / ``width_range`` [m], drawn on their own.
     The damping ratio, dmax, midpoint and power keep the compiled floor's values."""
-    floor = env.robot.floor_geom
     tc = _uniform(env, *timeconst_range)
     dmin, width = floor_params_for_timeconst(tc)
     if dmin_range is not None:
         dmin = _uniform(env, *dmin_range)
     if width_range is not None:
         width = _uniform(env, *width_range)
-    solref, solimp = env.sim.model_field("geom_solref"), env.sim.model_field("geom_solimp")
-    _write(solref, mask, tc, (floor, 0))
-    _write(solimp, mask, dmin, (floor, 0))
-    _write(solimp, mask, width, (floor, 2))
+    _set_floor_field(env, mask, "geom_solref", 0, tc)
+    _set_floor_field(env, mask, "geom_solimp", 0, dmin)
+    _set_floor_field(env, mask, "geom_solimp", 2, width)
 
 
 # -- robot --------------------------------------------------------------------------------------
