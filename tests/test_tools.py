@@ -183,6 +183,17 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
     mb = [x for x in lines if "mb48_seed1" in x][0]
     assert 'HARD_ARGS=""' in mb and "agent.num_mini_batches=48" in mb  # both stages
     assert [x for x in lines if "track_seed1" in x][0].startswith('STAGES="ablation"')
+    # WORLDS=8192: the same samples (720 + 100 iterations at 4096 -> 360 + 50) and minibatch size (4 -> 8)
+    w = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="rsi", SEEDS="2", WORLDS="8192"),
+                       capture_output=True, text=True, timeout=60)
+    assert w.returncode == 0, w.stderr
+    assert "RESULTS=logs/study/rsi_w8192_seed2 " in w.stdout
+    assert ('HARD_ARGS="env.events.start_frame.params.start_frames=-1 agent.max_iterations=360" '
+            'SOFT_ARGS="agent.max_iterations=50"') in w.stdout
+    assert "agent.num_envs=8192 agent.num_mini_batches=8" in w.stdout
+    odd = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, WORLDS="5000"), capture_output=True,
+                         text=True, timeout=60)
+    assert odd.returncode == 2 and "multiple of the tasks' 4096 worlds" in odd.stderr
     bad = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="nope"), capture_output=True,
                          text=True, timeout=60)
     assert bad.returncode == 2 and "unknown cell 'nope'" in bad.stderr

@@ -21,6 +21,9 @@
 #   fixedlr   PPO: fixed learning rate 3e-4 in the hard stage instead of KL-adaptive
 #   fric06    contact: floor friction 0.6 (the authors' foot friction), both stages
 #   track     the tracking-only ablation on the clip (the paper's ablation is on the clip)
+# WORLDS=N (the tasks' num_envs: 4096) trains every stage at N worlds with the same samples and the same
+#   minibatch size: iterations / (N/4096), minibatches x (N/4096), read from the task configs; results go to
+#   <cell>_w<N>_seed<s> (the speed issue's larger-batch lever; N a multiple of 4096).
 # RESULTS_ROOT (logs/study), TRAIN_ARGS / PLAY_ARGS / STAT_WORLDS pass through to reproduce.sh; DRY=1 prints
 # each cell's reproduce.sh command instead of running it.
 set -uo pipefail
@@ -30,19 +33,34 @@ SEEDS=${SEEDS:-1}
 ROOT=${RESULTS_ROOT:-logs/study}
 CLIP=${CLIP:-clip_bal.npz}
 mkdir -p "$ROOT"
-cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<every-stage args>"
+SCALE_HARD="" SCALE_SOFT="" SCALE_EVERY="" TAG=""
+if [ -n "${WORLDS:-}" ]; then  # the task configs' worlds, iterations and minibatches, scaled to WORLDS
+  read -r SCALE_HARD SCALE_SOFT SCALE_EVERY < <(python - "$WORLDS" <<'PY'
+import sys
+from tasks import make_task
+hard, soft, n = make_task("g1_hard").agent, make_task("g1_soft").agent, int(sys.argv[1])
+k, r = divmod(n, hard.num_envs)
+if r or k < 1 or soft.num_envs != hard.num_envs:
+    sys.exit(f"[study] WORLDS={n} must be a multiple of the tasks' {hard.num_envs} worlds")
+print(f"agent.max_iterations={hard.max_iterations // k} agent.max_iterations={soft.max_iterations // k} "
+      f"agent.num_envs={n},agent.num_mini_batches={hard.num_mini_batches * k}")
+PY
+) || exit 2
+  SCALE_EVERY=${SCALE_EVERY//,/ }; TAG="_w$WORLDS"
+fi
+cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args>|<every-stage args>"
   case $1 in
-    default)  echo "default|complete||" ;;
-    ablation) echo "default|ablation||" ;;
-    paper)    echo "$CLIP|complete||" ;;
-    rsi)      echo "$CLIP|complete|env.events.start_frame.params.start_frames=-1|" ;;
-    ssc)      echo "$CLIP|complete|+env.curriculum.start_state={func:anneal_start_frames,params:{until:0.7}}|" ;;
-    ground)   echo "${CLIP_GROUND:-clip_ground.npz}|complete||" ;;
-    authors)  echo "${CLIP_NONE:-clip_none.npz}|complete||" ;;
-    mb48)     echo "$CLIP|complete||agent.num_mini_batches=48" ;;
-    fixedlr)  echo "$CLIP|complete|agent.schedule=fixed|" ;;
-    fric06)   echo "$CLIP|complete||env.floor.friction=[0.6,0.005,0.0001]" ;;
-    track)    echo "$CLIP|ablation||" ;;
+    default)  echo "default|complete|||" ;;
+    ablation) echo "default|ablation|||" ;;
+    paper)    echo "$CLIP|complete|||" ;;
+    rsi)      echo "$CLIP|complete|env.events.start_frame.params.start_frames=-1||" ;;
+    ssc)      echo "$CLIP|complete|+env.curriculum.start_state={func:anneal_start_frames,params:{until:0.7}}||" ;;
+    ground)   echo "${CLIP_GROUND:-clip_ground.npz}|complete|||" ;;
+    authors)  echo "${CLIP_NONE:-clip_none.npz}|complete|||" ;;
+    mb48)     echo "$CLIP|complete|||agent.num_mini_batches=48" ;;
+    fixedlr)  echo "$CLIP|complete|agent.schedule=fixed||" ;;
+    fric06)   echo "$CLIP|complete|||env.floor.friction=[0.6,0.005,0.0001]" ;;
+    track)    echo "$CLIP|ablation|||" ;;
     *) echo "[study] unknown cell '$1' (known: default ablation paper rsi ssc ground authors mb48 fixedlr fric06 track)" >&2
        return 2 ;;
   esac
@@ -50,16 +68,18 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<every-stage arg
 pids=()
 for c in $CELLS; do
   spec=$(cell "$c") || exit 2
-  IFS='|' read -r motion stages hard every <<< "$spec"
+  IFS='|' read -r motion stages hard soft every <<< "$spec"
+  hard="$hard${SCALE_HARD:+ $SCALE_HARD}"; soft="$soft${SCALE_SOFT:+ $SCALE_SOFT}"; every="$every${SCALE_EVERY:+ $SCALE_EVERY}"
+  hard=${hard# }; soft=${soft# }
   if [ "$motion" != default ] && [ ! -f "$motion" ]; then echo "[study] $c: CLIP=$motion not found" >&2; exit 2; fi
   for s in $SEEDS; do
-    out="$ROOT/${c}_seed$s"
+    out="$ROOT/${c}${TAG}_seed$s"
     if [ -n "${DRY:-}" ]; then
-      echo "STAGES=\"$stages\" RESULTS=$out HARD_ARGS=\"$hard\" TRAIN_ARGS=\"seed=$s logger=jsonl $every\" bash tools/reproduce.sh $motion"
+      echo "STAGES=\"$stages\" RESULTS=$out HARD_ARGS=\"$hard\" SOFT_ARGS=\"$soft\" TRAIN_ARGS=\"seed=$s logger=jsonl $every\" bash tools/reproduce.sh $motion"
       continue
     fi
     mkdir -p "$out"
-    ( STAGES="$stages" RESULTS="$out" HARD_ARGS="$hard" TRAIN_ARGS="seed=$s logger=jsonl $every ${TRAIN_ARGS:-}" \
+    ( STAGES="$stages" RESULTS="$out" HARD_ARGS="$hard" SOFT_ARGS="$soft" TRAIN_ARGS="seed=$s logger=jsonl $every ${TRAIN_ARGS:-}" \
         PLAY_ARGS="video=false snapshots=0 plots=false ${PLAY_ARGS:-}" bash tools/reproduce.sh "$motion" >> "$out/study.log" 2>&1
       echo "[study] $c seed $s: rc=$?" >> "$out/study.log" ) &
     pids+=($!)
