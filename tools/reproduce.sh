@@ -45,8 +45,9 @@ budget() {  # seconds a command may still take (DEADLINE unset: 0 = no limit); f
 run() {  # run <what> <command...>: within the time budget; a timeout exits 75 (resumable)
   local what=$1; shift
   local b; b=$(budget "$what") || exit 75
-  local rc=0
+  local rc=0 t=$SECONDS
   if [ "$b" = 0 ]; then "$@" || rc=$?; else timeout "$b" "$@" || rc=$?; fi
+  echo "[reproduce] $what: $(( SECONDS - t )) s wall-clock (process start to exit, rc=$rc)"
   if [ $rc = 124 ]; then
     echo "[reproduce] DEADLINE=${DEADLINE} s reached during: $what; re-run the same command to continue" >&2; exit 75
   fi
