@@ -76,10 +76,36 @@ def terminations() -> dict:
 def reset_events(std_q: float = RESET_NOISE_STD["joint"], std_qd: float = RESET_NOISE_STD["velocity"]) -> dict:
     """Start frame from the first 6 reference frames; Gaussian noise on joint positions and all velocities."""
     return {
-        "start_frame": EventTermCfg("reset_to_reference", {"start_frames": 6}),
+        "start_frame": EventTermCfg("reset_to_reference", {"start_frames": START_FRAMES_PAPER}),
         "joint_noise": EventTermCfg("joint_position_noise", {"std": std_q}),
         "velocity_noise": EventTermCfg("velocity_noise", {"std": std_qd}),
     }
+
+
+# Start states (top-level `start=`, standup/jobs/train.py): where along the reference an episode begins.
+# Each edits a task's env config in place: the start_frame event's frames and the start-state curriculum.
+START_FRAMES_PAPER = 6  # the paper: a frame drawn from the first 6 reference frames
+
+
+def start_paper(env) -> None:
+    """The paper's protocol: the first 6 frames throughout training."""
+    env.events["start_frame"].params["start_frames"] = START_FRAMES_PAPER
+    env.curriculum.pop("start_state", None)
+
+
+def start_whole(env) -> None:
+    """Reference-state initialisation: a frame drawn over the whole reference (start_frames=-1)."""
+    env.events["start_frame"].params["start_frames"] = -1
+    env.curriculum.pop("start_state", None)
+
+
+def start_curriculum(env, until: float = 0.7) -> None:
+    """The whole reference at first, annealed linearly to the paper's first 6 frames by 70 % of training."""
+    env.events["start_frame"].params["start_frames"] = -1
+    env.curriculum["start_state"] = CurriculumTermCfg("anneal_start_frames", {"end": START_FRAMES_PAPER, "until": until})
+
+
+START_STATES = {"paper": start_paper, "whole": start_whole, "curriculum": start_curriculum}
 
 
 def reset_noise_curriculum() -> dict:

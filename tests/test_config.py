@@ -114,3 +114,23 @@ def test_hydra_runs_in_the_run_folder_itself(tmp_path):
     first, second = run_dir("seed=7"), run_dir("seed=7")
     assert first != second and first.startswith("logs/g1_hard/") and first.endswith("_seed7")
     assert compose("config", return_hydra_config=True).hydra.output_subdir is None
+
+
+def test_start_selects_where_episodes_begin():
+    """start=paper|whole|curriculum (tasks/mdp_tables.py START_STATES): the start_frame event's frames and the
+    start-state curriculum; null keeps the task's own (the paper's first 6 frames)."""
+    own = to_task(compose("config"))
+    assert own.env.events["start_frame"].params["start_frames"] == 6 and "start_state" not in own.env.curriculum
+    whole = to_task(compose("config", overrides=["start=whole"]))
+    assert whole.env.events["start_frame"].params["start_frames"] == -1 and "start_state" not in whole.env.curriculum
+    cur = to_task(compose("config", overrides=["task=g1_hard", "start=curriculum"]))
+    assert cur.env.events["start_frame"].params["start_frames"] == -1
+    term = cur.env.curriculum["start_state"]
+    assert term.func == "anneal_start_frames" and term.params == {"end": 6, "until": 0.7}
+    assert set(cur.env.curriculum) == {"start_state"}  # g1_hard has no other curriculum term
+    soft = to_task(compose("config", overrides=["task=g1_soft", "start=curriculum"]))
+    assert set(soft.env.curriculum) == {"joint_noise", "velocity_noise", "start_state"}  # the noise curriculum stays
+    paper = to_task(compose("config", overrides=["start=paper", "env.events.start_frame.params.start_frames=-1"]))
+    assert paper.env.events["start_frame"].params["start_frames"] == 6  # the named protocol wins over the field
+    with pytest.raises(ValueError, match="start='rsi': known start states"):
+        to_task(compose("config", overrides=["start=rsi"]))

@@ -179,7 +179,7 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
     lines = p.stdout.splitlines()
     assert len(lines) == 8 and all(line.endswith(("reproduce.sh default", f"reproduce.sh {clip}")) for line in lines)
     rsi = [x for x in lines if "rsi_seed2" in x][0]
-    assert 'HARD_ARGS="env.events.start_frame.params.start_frames=-1"' in rsi and "seed=2" in rsi
+    assert 'HARD_ARGS="start=whole"' in rsi and "seed=2" in rsi
     mb = [x for x in lines if "mb48_seed1" in x][0]
     assert 'HARD_ARGS=""' in mb and "agent.num_mini_batches=48" in mb  # both stages
     assert [x for x in lines if "track_seed1" in x][0].startswith('STAGES="ablation"')
@@ -188,7 +188,7 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
                        capture_output=True, text=True, timeout=60)
     assert w.returncode == 0, w.stderr
     assert "RESULTS=logs/study/rsi_w8192_seed2 " in w.stdout
-    assert ('HARD_ARGS="env.events.start_frame.params.start_frames=-1 agent.max_iterations=360" '
+    assert ('HARD_ARGS="start=whole agent.max_iterations=360" '
             'SOFT_ARGS="agent.max_iterations=50"') in w.stdout
     assert "agent.num_envs=8192 agent.num_mini_batches=8" in w.stdout
     odd = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, WORLDS="5000"), capture_output=True,
@@ -200,3 +200,44 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
     missing = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="paper", CLIP="/no/clip.npz"),
                              capture_output=True, text=True, timeout=60)
     assert missing.returncode == 2 and "not found" in missing.stderr
+
+
+def test_pack_results_keeps_the_small_files_and_the_newest_checkpoint_of_each_stage(tmp_path):
+    """tools/pack_results.sh: logs, configs and metrics; the newest model_<iter>.pt per stage, whole where the
+    stage is unfinished (resume= needs the optimiser), weights only where it reached max_iterations."""
+    import tarfile
+
+    import torch
+
+    def ckpt(path, it):
+        torch.save({"actor_state_dict": {"w": torch.ones(3)}, "critic_state_dict": {"w": torch.zeros(3)},
+                    "optimizer_state_dict": {"state": {0: torch.ones(1000)}}, "iter": it, "infos": None}, path)
+
+    cell = tmp_path / "root" / "paper_seed1"
+    for stage, its, want in (("g1_hard", (10, 20), 21), ("g1_soft", (10, 30), 100)):
+        (cell / stage).mkdir(parents=True)
+        (cell / stage / "config.yaml").write_text(f"task_name: {stage}\nagent:\n  max_iterations: {want}\n")
+        (cell / stage / "metrics.jsonl").write_text('{"iteration": 1}\n')
+        (cell / stage / "events.out.tfevents.1").write_bytes(b"x")
+        for it in its:
+            ckpt(cell / stage / f"model_{it}.pt", it)
+    (cell / "stat_g1_soft").mkdir()
+    (cell / "stat_g1_soft" / "metrics.json").write_text("{}")
+    (cell / "stat_g1_soft" / "video.mp4").write_bytes(b"x")
+    (cell / "study.log").write_text("[study] paper seed 1: rc=75\n")
+    p = subprocess.run(["bash", "tools/pack_results.sh", str(tmp_path / "root"), str(tmp_path / "out")], cwd=ROOT,
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    with tarfile.open(tmp_path / "out" / "paper_seed1.tgz") as t:
+        names = set(t.getnames())
+        assert names == {"paper_seed1/study.log", "paper_seed1/stat_g1_soft/metrics.json",
+                         *(f"paper_seed1/{s}/{f}" for s in ("g1_hard", "g1_soft") for f in ("config.yaml", "metrics.jsonl")),
+                         "paper_seed1/g1_hard/model_20.pt", "paper_seed1/g1_soft/model_30.pt"}
+        t.extractall(tmp_path / "back", filter="data")
+    hard = torch.load(tmp_path / "back/paper_seed1/g1_hard/model_20.pt", weights_only=True)
+    soft = torch.load(tmp_path / "back/paper_seed1/g1_soft/model_30.pt", weights_only=True)
+    assert "optimizer_state_dict" not in hard and hard["iter"] == 20 and torch.equal(hard["actor_state_dict"]["w"], torch.ones(3))
+    assert "optimizer_state_dict" in soft and soft["iter"] == 30  # unfinished (30 of 100): resumable
+    bad = subprocess.run(["bash", "tools/pack_results.sh", str(tmp_path / "nope"), str(tmp_path / "o")], cwd=ROOT,
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "is not a folder" in bad.stderr

@@ -14,8 +14,9 @@
 #   default   the project's default motion, the paper's protocol (re-ships policies/g1_*_default)
 #   ablation  the default motion, tracking reward only (re-ships policies/ablation_track_only_soft)
 #   paper     the clip (balanced), start frame from its first 6 frames (the paper)
-#   rsi       start frame drawn over the whole clip (reference-state initialisation; start_frames=-1)
+#   rsi       start frame drawn over the whole clip (reference-state initialisation; start=whole)
 #   ssc       start-state curriculum: the whole clip at first, the first 6 frames from 70 % of training on
+#             (start=curriculum; tasks/mdp_tables.py START_STATES)
 #   ground    preprocessing: height=ground instead of balanced       authors  preprocessing: height=none
 #   mb48      PPO: 48 minibatches of 2048 samples (the paper's SB3 minibatch; ~12x the gradient steps), both stages
 #   fixedlr   PPO: fixed learning rate 3e-4 in the hard stage instead of KL-adaptive
@@ -53,8 +54,8 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args
     default)  echo "default|complete|||" ;;
     ablation) echo "default|ablation|||" ;;
     paper)    echo "$CLIP|complete|||" ;;
-    rsi)      echo "$CLIP|complete|env.events.start_frame.params.start_frames=-1||" ;;
-    ssc)      echo "$CLIP|complete|+env.curriculum.start_state={func:anneal_start_frames,params:{until:0.7}}||" ;;
+    rsi)      echo "$CLIP|complete|start=whole||" ;;
+    ssc)      echo "$CLIP|complete|start=curriculum||" ;;
     ground)   echo "${CLIP_GROUND:-clip_ground.npz}|complete|||" ;;
     authors)  echo "${CLIP_NONE:-clip_none.npz}|complete|||" ;;
     mb48)     echo "$CLIP|complete|||agent.num_mini_batches=48" ;;

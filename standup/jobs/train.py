@@ -31,6 +31,15 @@ def to_task(cfg: DictConfig) -> TaskCfg:
         if obs not in OBSERVATION_SETS:
             raise ValueError(f"obs={obs!r}: known observation sets {sorted(OBSERVATION_SETS)} (or null: the task's own)")
         task.env.observations = OBSERVATION_SETS[obs]()
+    start = resolved.get("start")
+    if start not in (None, "", "task"):  # top-level start=<name>: where episodes begin (the task's own: null)
+        from standup.tasks.mdp_tables import START_STATES
+
+        if start not in START_STATES:
+            raise ValueError(f"start={start!r}: known start states {sorted(START_STATES)} (or null: the task's own)")
+        if "start_frame" not in task.env.events:
+            raise ValueError(f"start={start!r}: task {task.task_name} has no start_frame event to set")
+        START_STATES[start](task.env)
     return task
 
 
