@@ -8,8 +8,10 @@
 #   lift_body: a floor frame whose limbs still dip after the limb fixes is raised (a limb, not the trunk,
 #              is then what touches the floor); limb_fixes: [] bends no joint to lift a limb (nor, once the
 #              feet are planted, the arms): the whole body is raised instead
-# Rolling onto the front keeps the head where it was, so the robot would rise facing the other way; it pivots
-# 180 deg on its front (about the pelvis, two quarter turns) so that it ends on the `stand` keyframe's heading.
+#   heading_deg (on a key pose): the heading frame's world yaw from that key pose on (before the feet plant)
+# Rolling onto the front keeps the head where it was, so the robot rises facing the other way (heading +90 deg,
+# the `stand` keyframe turned by 180 deg). An earlier version pivoted 180 deg on its front to keep the
+# keyframe's heading: that dragged the hands 3.8-4.2 m over the floor (tools/make_default_motion.py's slide check).
 name: roll_standup
 fps: 120
 heading_deg: -90.0
@@ -38,22 +40,9 @@ key_poses:
     contacts: [pelvis, back, arms, legs]
     sym_deg: {hip_pitch: 0, knee: 10, shoulder_pitch: -160, shoulder_roll: 40, elbow: 85}
 
-  - name: pivot              # quarter turn on the front
-    duration: 0.7
-    root_rpy_deg: [0, -90, 0]
-    root_rot_deg: [[x, 180], [z, 90]]
-    solve: [root_z, root_pitch, shoulder_pitch, hip_pitch]
-    contacts: [pelvis, back, arms, legs]
-
-  - name: turned             # half turn: head toward the final heading
-    duration: 0.7
-    root_rpy_deg: [0, -90, 0]
-    root_rot_deg: [[x, 180], [z, 180]]
-    solve: [root_z, root_pitch, shoulder_pitch, hip_pitch]
-    contacts: [pelvis, back, arms, legs]
-
-  - name: hands_knees        # pushed up onto hands and knees, trunk near horizontal
+  - name: hands_knees        # pushed up onto hands and knees, trunk near horizontal, head where it lay
     duration: 1.2
+    heading_deg: 90.0        # rolled over, the robot faces the other way: it rises facing world +y
     root_rpy_deg: [0, 80, 0]
     solve: [root_z, root_pitch, knee]
     contacts: [knees, hands, feet]

@@ -10,6 +10,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -287,3 +288,58 @@ def test_convert_tool_slows_a_segment(tmp_path):
     assert slowed.duration == pytest.approx(8.717 + 1.1, abs=0.02) and "slowed x2" in slowed.source
     bad = subprocess.run([*tool, "--slow", "4.3", "9.6", "2"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "need 0 <= start < end <= 8.717 s" in bad.stderr
+
+
+# ---------------------------------------------------------------- how far a reference drags the body over the floor
+
+
+def _lying(model, frames: int):
+    qpos = np.tile(RobotIndex.from_model(model).fallen_qpos, (frames, 1))
+    return qpos
+
+
+def test_floor_slide_is_the_horizontal_drag_of_touching_points(model):
+    """The lying robot dragged 0.3 m along x in 60 frames: every touching body slides 0.3 m at 0.6 m/s (120 fps);
+    lying still: no slide; dragged while 0.5 m up: nothing touches, no slide."""
+    from standup.motion.authoring.checks import floor_slide, format_slide
+
+    fps, n = 120.0, 61
+    still = floor_slide(Motion.from_qpos(model, _lying(model, n), fps), model)
+    assert still["bodies"] == {} or max(v["slide_m"] for v in still["bodies"].values()) < 1e-9
+    qpos = _lying(model, n)
+    qpos[:, 0] += np.linspace(0.0, 0.3, n)
+    drag = floor_slide(Motion.from_qpos(model, qpos, fps), model)
+    assert "pelvis" in drag["bodies"] and drag["max_body"] is not None
+    for body, v in drag["bodies"].items():
+        assert v["slide_m"] == pytest.approx(0.3, abs=1e-6), body
+        assert v["max_speed"] == pytest.approx(0.3 / (n - 1) * fps, rel=1e-6), body
+    assert "pelvis 0.30 m (up to 0.60 m/s" in format_slide(drag, top=30)
+    qpos[:, 2] += 0.5
+    assert floor_slide(Motion.from_qpos(model, qpos, fps), model)["bodies"] == {}
+
+
+def test_floor_slide_of_a_turn_is_the_arc_of_each_touching_point(model):
+    """A quarter yaw turn about a vertical axis through the pelvis origin drags each touching point along an
+    arc: its slide is r * pi/2, r its horizontal distance from the axis (60 chords: within 0.01 %)."""
+    from standup.motion.authoring.checks import _lowest_local_point, floor_slide
+    from standup.motion.kinematics import geom_lowest_z, robot_collision_geoms
+
+    fps, n = 120.0, 61
+    qpos = _lying(model, n)
+    q0 = qpos[0, 3:7].copy()
+    for t, a in enumerate(np.linspace(0.0, np.pi / 2, n)):  # the root turns about world z through its origin
+        mujoco.mju_mulQuat(qpos[t, 3:7], np.array([np.cos(a / 2), 0.0, 0.0, np.sin(a / 2)]), q0)
+    rep = floor_slide(Motion.from_qpos(model, qpos, fps), model)["bodies"]
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos[0]
+    mujoco.mj_kinematics(model, data)
+    geoms = robot_collision_geoms(model)
+    touching = geoms[geom_lowest_z(model, data, geoms) < 0.01]
+    radius = {}
+    for g in touching:
+        p = data.geom_xpos[g] + data.geom_xmat[g].reshape(3, 3) @ _lowest_local_point(model, data, g)
+        body = model.body(model.geom_bodyid[g]).name
+        radius[body] = max(radius.get(body, 0.0), float(np.linalg.norm(p[:2] - qpos[0, :2])))
+    assert set(rep) == set(radius) and len(rep) >= 3
+    for body, r in radius.items():
+        assert rep[body]["slide_m"] == pytest.approx(r * np.pi / 2, rel=1e-4), body

@@ -75,12 +75,21 @@ def test_shipped_timing(shipped):
     assert 6.0 <= shipped.duration <= 10.0
 
 
-def test_starts_on_fallen_and_ends_on_stand(shipped, idx, report):
+def test_starts_on_fallen_and_ends_on_stand(case, shipped, idx, report):
+    """Ends on the stand keyframe's joints and orientation, turned about z by the motion's heading change
+    (the roll rises facing the other way: 180 deg)."""
+    from standup.motion.kinematics import quat_mul
+
     assert report["first_joint_err_fallen"] < 1e-3
     assert report["first_root_err_fallen"] < 0.01
     assert report["last_joint_err_stand"] < 1e-3
+    cfg = load_config(case[0])
+    turn = np.radians([k["heading_deg"] for k in cfg["key_poses"] if "heading_deg" in k][-1:] or [cfg["heading_deg"]])[0]
+    turn -= np.radians(cfg["heading_deg"])
+    assert turn == pytest.approx(np.pi if case[1].name == "roll_standup.csv" else 0.0)
+    want = quat_mul(np.array([np.cos(turn / 2), 0.0, 0.0, np.sin(turn / 2)]), idx.stand_qpos[3:7])
     q = shipped.qpos[-1, 3:7]
-    assert min(np.abs(q - idx.stand_qpos[3:7]).max(), np.abs(q + idx.stand_qpos[3:7]).max()) < 1e-4
+    assert min(np.abs(q - want).max(), np.abs(q + want).max()) < 1e-4
     hold = shipped.qpos[-shipped.frame_index(0.9):]
     assert np.ptp(hold, axis=0).max() < 1e-9  # the stand is held (about 1 s)
 
@@ -218,3 +227,21 @@ def test_root_rot_turns_about_heading_axes(model):
     want = root_pose(ctx, [0, 90, 0], 0.1)  # = lying on the front, head the other way
     assert min(np.abs(flipped - want).max(), np.abs(flipped[3:] + want[3:]).max()) < 1e-9
     np.testing.assert_allclose(root_pose(ctx, [5, -20, 3], 0.3, []), root_pose(ctx, [5, -20, 3], 0.3), atol=0)
+
+
+def test_shipped_motions_drag_little_over_the_floor(shipped, model):
+    """The slide check (standup.motion.authoring.checks.floor_slide): no touching limb is dragged more than
+    1.5 m in total or faster than 1.2 m/s. The roll's earlier 180-deg pivot on its front dragged each hand
+    ~4 m at up to 3.9 m/s; it now rises facing the other way (motions/README.md)."""
+    from standup.motion.authoring.checks import floor_slide
+
+    rep = floor_slide(shipped, model)
+    assert rep["max_slide_m"] < 1.5 and rep["max_speed"] < 1.2, (rep["max_body"], rep["max_slide_m"], rep["max_speed"])
+
+
+def test_heading_cannot_turn_once_the_feet_are_planted(model):
+    cfg = load_config(MOTIONS / "keyposes_roll.yaml")
+    fold = next(k for k in cfg["key_poses"] if k["name"] == "fold")
+    fold["heading_deg"] = 0.0
+    with pytest.raises(ValueError, match="'fold': heading_deg cannot change once the feet are planted"):
+        solve_keyposes(Ctx.make(model, cfg["heading_deg"]), cfg)

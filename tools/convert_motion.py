@@ -24,7 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from standup.motion import read_bones_csv  # noqa: E402
 from standup.motion.bones import HEIGHT_MODES, default_model  # noqa: E402
-from standup.motion.authoring.checks import feet_balance, floor_support, format_balance, format_support  # noqa: E402
+from standup.motion.authoring.checks import (feet_balance, floor_slide, floor_support, format_balance,  # noqa: E402
+                                            format_slide, format_support)
 from standup.motion.authoring.retarget import format_balance_fix, format_lift  # noqa: E402
 from standup.motion.authoring.timing import slow_segment  # noqa: E402
 
@@ -93,6 +94,7 @@ def main(argv=None) -> int:
         print(f"warning: the reference rests on the hands alone for {support['longest_hands_only_s']:.2f} s: a hand "
               "below the floor set the height; --height body grounds the body and bends that arm onto the floor")
     print(format_balance(feet_balance(motion, model)))
+    print(format_slide(floor_slide(motion, model)))
     return 0
 
 

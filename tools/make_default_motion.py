@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from standup.motion import read_bones_csv  # noqa: E402
 from standup.motion.bones import default_model  # noqa: E402
-from standup.motion.authoring.checks import format_pd, kinematic_report, pd_tracking  # noqa: E402
+from standup.motion.authoring.checks import floor_slide, format_pd, format_slide, kinematic_report, pd_tracking  # noqa: E402
 from standup.motion.kinematics import quat_to_euler_xyz  # noqa: E402
 from standup.motion.authoring.synth import SHIPPED, make_motion_file  # noqa: E402
 from standup.paths import MOTIONS  # noqa: E402
@@ -45,6 +45,7 @@ def report(path: Path, planted_from: float, check: bool) -> None:
     rep = kinematic_report(motion, model, weight_bearing_from=planted_from)
     for k, v in rep.items():
         print(f"  {k:26s} {v:.5g}" if isinstance(v, float) else f"  {k:26s} {v}")
+    print(format_slide(floor_slide(motion, model)))
     if check:
         t0 = time.time()
         res = pd_tracking(motion, build_model_hard())

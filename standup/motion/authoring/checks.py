@@ -8,7 +8,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from standup.motion.kinematics import body_frames, floor_clearance, hand_geoms, robot_collision_geoms
+from standup.motion.kinematics import body_frames, floor_clearance, geom_lowest_z, hand_geoms, robot_collision_geoms
 from standup.motion.motion import Motion
 
 
@@ -79,6 +79,78 @@ def format_support(rep: dict) -> str:
             f"{rep['floating_frames']} frames ({rep['floating_s']:.2f} s), the hands alone in "
             f"{rep['hands_only_frames']} frames ({rep['hands_only_s']:.2f} s; longest {rep['longest_hands_only_s']:.2f} s "
             f"from {rep['longest_hands_only_from_s']:.2f} s)")
+
+
+def _lowest_local_point(model: mujoco.MjModel, data: mujoco.MjData, g: int) -> np.ndarray:
+    """The material point of geom ``g`` nearest the floor, in the geom's own frame. Sphere: straight below
+    the centre. Capsule: below its lower axis end, or below the centre when the axis lies within 5 deg of
+    horizontal (it then touches along its length). Box: the lowest corner."""
+    r, size, gt = data.geom_xmat[g].reshape(3, 3), model.geom_size[g], model.geom_type[g]
+    down = r.T @ np.array([0.0, 0.0, -1.0])  # world -z in the geom frame
+    if gt == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return size[0] * down
+    if gt == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        end = np.zeros(3) if abs(r[2, 2]) < np.sin(np.radians(5)) else np.array([0.0, 0.0, -np.sign(r[2, 2]) * size[1]])
+        return end + size[0] * down
+    if gt == mujoco.mjtGeom.mjGEOM_BOX:
+        return -np.sign(r[2, :]) * size
+    raise ValueError(f"geom {g} has type {int(gt)}; the slide check handles sphere, capsule, box only")
+
+
+def floor_slide(motion: Motion, model: mujoco.MjModel, touch: float = 0.01) -> dict:
+    """How far the reference drags the body over the floor: for every collision geom within ``touch`` [m]
+    of the floor in two consecutive frames, the horizontal displacement of its material point nearest the
+    floor (the point friction acts on; a body rolling without slipping moves it by ~0). A tracking policy
+    cannot follow a reference that slides a loaded limb far: friction resists it (the paper's floor: 1.0).
+
+    Returns ``touch``; per body (any geom of it touching) the summed slide [m] and the largest slide speed
+    [m/s] with its time [s]; and the worst body's values (``max_body``, ``max_slide_m``, ``max_speed``,
+    ``max_speed_t``)."""
+    geoms = robot_collision_geoms(model)
+    data = mujoco.MjData(model)
+    T = motion.num_frames
+    world = np.empty((T, len(geoms), 3))  # lowest material point at frame t (world)
+    carried = np.empty((T, len(geoms), 3))  # the same material point of frame t-1, carried to frame t
+    clear = np.empty((T, len(geoms)))
+    local = None
+    for t, q in enumerate(motion.qpos):
+        data.qpos[:] = q
+        mujoco.mj_kinematics(model, data)
+        if local is not None:
+            for k, g in enumerate(geoms):
+                carried[t, k] = data.geom_xpos[g] + data.geom_xmat[g].reshape(3, 3) @ local[k]
+        local = np.stack([_lowest_local_point(model, data, g) for g in geoms])
+        for k, g in enumerate(geoms):
+            world[t, k] = data.geom_xpos[g] + data.geom_xmat[g].reshape(3, 3) @ local[k]
+        clear[t] = geom_lowest_z(model, data, geoms)
+    step = np.linalg.norm(carried[1:, :, :2] - world[:-1, :, :2], axis=2)  # (T-1, G)
+    step = np.where((clear[:-1] < touch) & (clear[1:] < touch), step, 0.0)
+    bodies = {}
+    for k, g in enumerate(geoms):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(model.geom_bodyid[g]))
+        bodies.setdefault(name, []).append(k)
+    per = {}
+    for name, cols in bodies.items():
+        worst = step[:, cols].max(axis=1)  # the body's fastest-sliding touching geom per frame
+        if worst.any():
+            i = int(np.argmax(worst))
+            per[name] = {"slide_m": float(worst.sum()), "max_speed": float(worst[i] * motion.fps),
+                         "max_speed_t": (i + 1) / motion.fps}
+    rep = {"touch": touch, "bodies": per, "max_body": None, "max_slide_m": 0.0, "max_speed": 0.0, "max_speed_t": 0.0}
+    if per:
+        name = max(per, key=lambda b: per[b]["slide_m"])
+        rep.update(max_body=name, max_slide_m=per[name]["slide_m"], max_speed=max(v["max_speed"] for v in per.values()),
+                   max_speed_t=max(per.values(), key=lambda v: v["max_speed"])["max_speed_t"])
+    return rep
+
+
+def format_slide(rep: dict, top: int = 4) -> str:
+    if not rep["bodies"]:
+        return f"floor slide (touching within {rep['touch'] * 100:g} cm): none"
+    ranked = sorted(rep["bodies"].items(), key=lambda kv: -kv[1]["slide_m"])[:top]
+    parts = ", ".join(f"{b} {v['slide_m']:.2f} m (up to {v['max_speed']:.2f} m/s at {v['max_speed_t']:.2f} s)"
+                      for b, v in ranked)
+    return f"floor slide while touching (within {rep['touch'] * 100:g} cm; the most): {parts}"
 
 
 def convex_hull(points: np.ndarray) -> np.ndarray:

@@ -34,8 +34,9 @@ class Ctx:
     m: mujoco.MjModel
     d: mujoco.MjData
     names: tuple[str, ...]
-    heading: float  # [rad]
+    heading: float  # [rad] the heading frame's world yaw; a key pose's ``heading_deg`` changes it from there on
     geoms: np.ndarray = None
+    key_heading: float = None  # [rad] the heading the model's keyframes face (the config's heading_deg)
     cols: dict = field(default_factory=dict)  # group -> columns of geom_lowest_z over self.geoms
     foot_body: dict = field(default_factory=dict)
     leg_qadr: dict = field(default_factory=dict)
@@ -47,6 +48,7 @@ class Ctx:
         from standup.sim.scene import RobotIndex
         idx = RobotIndex.from_model(model)
         c = Ctx(model, mujoco.MjData(model), idx.joint_names, np.radians(heading_deg))
+        c.key_heading = c.heading
         c.geoms = robot_collision_geoms(model)
         gname = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, int(g)) for g in c.geoms]
         c.cols = {k: [i for i, n in enumerate(gname) if any(f in n for f in v)] for k, v in _PARTS.items()}
@@ -62,6 +64,18 @@ class Ctx:
 
     def key(self, name: str) -> np.ndarray:
         return self.m.key_qpos[mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_KEY, name)].copy()
+
+    def stand_key(self) -> np.ndarray:
+        """The ``stand`` keyframe turned about world z (through the origin) from ``key_heading`` to ``heading``:
+        a motion that turns its heading (e.g. rolling onto the front) stands facing its new heading."""
+        q = self.key("stand")
+        a = self.heading - self.key_heading
+        if a == 0.0:
+            return q
+        c, s = np.cos(a), np.sin(a)
+        q[:2] = [c * q[0] - s * q[1], s * q[0] + c * q[1]]
+        q[3:7] = quat_mul(np.array([np.cos(a / 2), 0.0, 0.0, np.sin(a / 2)]), q[3:7])
+        return q
 
     def rot_h(self) -> np.ndarray:
         c, s = np.cos(self.heading), np.sin(self.heading)
@@ -218,7 +232,7 @@ def feet_mid_h(ctx: Ctx, targets: dict) -> np.ndarray:
 def plant_feet(ctx: Ctx, plan: Plan, qpos: np.ndarray, spec: dict) -> None:
     """Flat foot targets, pointing along the heading (plus ``toe_out_deg``), stance width of the stand
     keyframe, ankle midpoint ``feet_ahead`` [m] in front of the pelvis sphere of ``qpos``."""
-    stand = ctx.key("stand")
+    stand = ctx.stand_key()
     feet = foot_poses(ctx, stand)
     mid_h = feet_mid_h(ctx, feet)
     width = abs(float(ctx.to_h(feet["left"][0][:2] - feet["right"][0][:2])[1]))
@@ -324,12 +338,19 @@ def solve_keyposes(ctx: Ctx, cfg: dict) -> tuple[list[tuple[dict, np.ndarray, bo
     """[(spec, qpos, planted)] for every key pose of ``cfg``, in order, and the final plan."""
     plan, out, prev = Plan(), [], None
     for spec in cfg["key_poses"]:
-        if spec.get("keyframe") == "fallen":
+        if prev is None:
+            if spec.get("keyframe") != "fallen":
+                raise ValueError("the first key pose must be 'keyframe: fallen'")
             q = ctx.key("fallen")
             plan.anchor = ctx.pelvis_centre(q)[:2]
-        elif prev is None:
-            raise ValueError("the first key pose must be 'keyframe: fallen'")
-        elif spec.get("keyframe") == "stand":
+            out.append((spec, q, False))
+            prev = q
+            continue
+        if "heading_deg" in spec:  # the heading frame turns from this key pose on (e.g. after rolling over)
+            if plan.targets is not None:
+                raise ValueError(f"key pose {spec['name']!r}: heading_deg cannot change once the feet are planted")
+            ctx.heading = np.radians(float(spec["heading_deg"]))
+        if spec.get("keyframe") == "stand":
             if plan.targets is None:
                 raise ValueError("keyframe 'stand' needs an earlier key pose with plant_feet")
             q = np.r_[plan.stand_root, ctx.key("stand")[7:]]
