@@ -184,13 +184,14 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
     assert 'HARD_ARGS=""' in mb and "agent.num_mini_batches=48" in mb  # both stages
     assert [x for x in lines if "track_seed1" in x][0].startswith('STAGES="ablation"')
     # WORLDS=8192: the same samples (720 + 100 iterations at 4096 -> 360 + 50) and minibatch size (4 -> 8)
-    w = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="rsi", SEEDS="2", WORLDS="8192"),
+    w = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="rsi mb48", SEEDS="2", WORLDS="8192"),
                        capture_output=True, text=True, timeout=60)
     assert w.returncode == 0, w.stderr
-    assert "RESULTS=logs/study/rsi_w8192_seed2 " in w.stdout
-    assert ('HARD_ARGS="start=whole agent.max_iterations=360" '
-            'SOFT_ARGS="agent.max_iterations=50"') in w.stdout
-    assert "agent.num_envs=8192 agent.num_mini_batches=8" in w.stdout
+    rsi, mb = w.stdout.splitlines()
+    assert "RESULTS=logs/study/rsi_w8192_seed2 " in rsi
+    assert 'HARD_ARGS="agent.max_iterations=360 start=whole" SOFT_ARGS="agent.max_iterations=50"' in rsi
+    assert 'TRAIN_ARGS="seed=2 logger=jsonl agent.num_envs=8192 agent.num_mini_batches=8"' in rsi
+    assert "agent.num_mini_batches=8 agent.num_mini_batches=48" in mb  # the cell's own setting comes last: it wins
     odd = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, WORLDS="5000"), capture_output=True,
                          text=True, timeout=60)
     assert odd.returncode == 2 and "multiple of the tasks' 4096 worlds" in odd.stderr

@@ -70,8 +70,9 @@ pids=()
 for c in $CELLS; do
   spec=$(cell "$c") || exit 2
   IFS='|' read -r motion stages hard soft every <<< "$spec"
-  hard="$hard${SCALE_HARD:+ $SCALE_HARD}"; soft="$soft${SCALE_SOFT:+ $SCALE_SOFT}"; every="$every${SCALE_EVERY:+ $SCALE_EVERY}"
-  hard=${hard# }; soft=${soft# }
+  # the scaled settings first, so that a cell's own setting of the same key (e.g. mb48's minibatches) wins
+  hard="${SCALE_HARD:+$SCALE_HARD }$hard"; soft="${SCALE_SOFT:+$SCALE_SOFT }$soft"; every="${SCALE_EVERY:+$SCALE_EVERY }$every"
+  hard=${hard% }; soft=${soft% }; every=${every% }
   if [ "$motion" != default ] && [ ! -f "$motion" ]; then echo "[study] $c: CLIP=$motion not found" >&2; exit 2; fi
   for s in $SEEDS; do
     out="$ROOT/${c}${TAG}_seed$s"
