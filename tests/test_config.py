@@ -134,3 +134,19 @@ def test_start_selects_where_episodes_begin():
     assert paper.env.events["start_frame"].params["start_frames"] == 6  # the named protocol wins over the field
     with pytest.raises(ValueError, match="start='rsi': known start states"):
         to_task(compose("config", overrides=["start=rsi"]))
+
+
+def test_start_takes_its_option_parameters():
+    """start={name:curriculum,until:0.5}: the option's own parameters reach its curriculum term; a parameter the
+    option does not take, or a mapping without a known name, is refused by name."""
+    cur = to_task(compose("config", overrides=["task=g1_hard", "start={name:curriculum,until:0.5}"]))
+    assert cur.env.events["start_frame"].params["start_frames"] == -1
+    assert cur.env.curriculum["start_state"].params == {"end": 6, "until": 0.5}
+    whole = to_task(compose("config", overrides=["start={name:whole}"]))
+    assert whole.env.events["start_frame"].params["start_frames"] == -1 and "start_state" not in whole.env.curriculum
+    with pytest.raises(ValueError, match=r"start=whole: unknown parameter\(s\) \['until'\]; it takes none"):
+        to_task(compose("config", overrides=["start={name:whole,until:0.5}"]))
+    with pytest.raises(ValueError, match=r"start=curriculum: unknown parameter\(s\) \['end'\]; it takes \['until'\]"):
+        to_task(compose("config", overrides=["start={name:curriculum,end:3}"]))
+    with pytest.raises(ValueError, match="known start states"):
+        to_task(compose("config", overrides=["start={until:0.5}"]))

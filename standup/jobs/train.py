@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import time
 from pathlib import Path
 
@@ -32,15 +33,28 @@ def to_task(cfg: DictConfig) -> TaskCfg:
             raise ValueError(f"obs={obs!r}: known observation sets {sorted(OBSERVATION_SETS)} (or null: the task's own)")
         task.env.observations = OBSERVATION_SETS[obs]()
     start = resolved.get("start")
-    if start not in (None, "", "task"):  # top-level start=<name>: where episodes begin (the task's own: null)
-        from standup.tasks.mdp_tables import START_STATES
-
-        if start not in START_STATES:
-            raise ValueError(f"start={start!r}: known start states {sorted(START_STATES)} (or null: the task's own)")
-        if "start_frame" not in task.env.events:
-            raise ValueError(f"start={start!r}: task {task.task_name} has no start_frame event to set")
-        START_STATES[start](task.env)
+    if start not in (None, "", "task"):  # top-level start=<name> or start={name:<name>,<param>:<value>}
+        apply_start(task, start)
     return task
+
+
+def apply_start(task: TaskCfg, start) -> None:
+    """Where episodes begin (top-level ``start=``): a name of ``tasks/mdp_tables.py START_STATES``, or a mapping
+    with its ``name`` and the option's parameters, e.g. ``start={name:curriculum,until:0.5}``."""
+    from standup.tasks.mdp_tables import START_STATES
+
+    params = dict(start) if isinstance(start, dict) else {"name": start}
+    name = params.pop("name", None)
+    if name not in START_STATES:
+        raise ValueError(f"start={start!r}: known start states {sorted(START_STATES)} (or null: the task's own); "
+                         "parameters as start={name:curriculum,until:0.5}")
+    takes = [k for k in inspect.signature(START_STATES[name]).parameters if k != "env"]
+    unknown = sorted(set(params) - set(takes))
+    if unknown:
+        raise ValueError(f"start={name}: unknown parameter(s) {unknown}; it takes {takes or 'none'}")
+    if "start_frame" not in task.env.events:
+        raise ValueError(f"start={name!r}: task {task.task_name} has no start_frame event to set")
+    START_STATES[name](task.env, **params)
 
 
 def resolve_init_checkpoint(value, motion: str) -> str | None:
