@@ -18,6 +18,7 @@ DEST=$(cd "$DEST" && pwd)
 SLIM=$(mktemp -d)
 trap 'rm -rf "$SLIM"' EXIT
 cd "$(dirname "$0")/.." && REPO=$PWD && cd - > /dev/null
+source "$REPO/tools/stage_state.sh"  # last_iteration, stage_finished
 n=0
 for d in "$ROOT"/*/; do
   c=$(basename "$d") list=$(mktemp)
@@ -26,11 +27,10 @@ for d in "$ROOT"/*/; do
         -o -name '*.csv' -o -name '*.log' -o -name '*.npz' \)) | sort > "$list"
   slim=()
   for s in "$d"*/; do
-    m=$({ ls "$s"model_*.pt 2>/dev/null || true; } | sed 's/.*model_//; s/\.pt$//' | sort -n | tail -1)
+    m=$(last_iteration "${s%/}")
     [ -n "$m" ] || continue
     rel="$c/$(basename "$s")/model_$m.pt"
-    want=$(sed -n 's/^  max_iterations: *//p' "$s/config.yaml" 2>/dev/null | head -1) || true
-    if [ -n "$want" ] && [ "$m" -ge $(( want - 1 )) ]; then  # finished: weights only
+    if stage_finished "${s%/}"; then  # finished: weights only
       mkdir -p "$SLIM/$(dirname "$rel")"
       PYTHONPATH="$REPO${PYTHONPATH:+:$PYTHONPATH}" python -c "import sys; from standup.jobs.training import strip_checkpoint; strip_checkpoint(sys.argv[1], sys.argv[2])" "$ROOT/$rel" "$SLIM/$rel"
       slim+=("$rel")

@@ -53,17 +53,11 @@ run() {  # run <what> <command...>: within the time budget; a timeout exits 75 (
   fi
   return $rc
 }
-last_iteration() {  # last_iteration <dir>: iteration of its newest model_<iter>.pt (empty if none)
-  { ls "$1"/model_*.pt 2>/dev/null || true; } | sed 's/.*model_//; s/\.pt$//' | sort -n | tail -1
-}
+source tools/stage_state.sh  # last_iteration, stage_finished
 train() {  # train <dir> <args...>: start, resume if the folder holds checkpoints, skip if finished
   local dir=$1; shift
-  local last want; last=$(last_iteration "$dir")
-  want=$(sed -n 's/^  max_iterations: *//p' "$dir/config.yaml" 2>/dev/null | head -1) || true  # no config.yaml yet: not started
-  if [ -n "$last" ] && [ -n "$want" ] && [ "$last" -ge $(( want - 1 )) ]; then
-    echo "[reproduce] $dir: finished, skipped"; return
-  fi
-  if [ -n "$last" ]; then run "$dir" python tools/train.py resume="$dir" ${TRAIN_ARGS:-}; return; fi
+  if stage_finished "$dir"; then echo "[reproduce] $dir: finished, skipped"; return; fi
+  if [ -n "$(last_iteration "$dir")" ]; then run "$dir" python tools/train.py resume="$dir" ${TRAIN_ARGS:-}; return; fi
   # killed before its first checkpoint: start again (train.py refuses a folder holding another run's config)
   if [ -f "$dir/config.yaml" ]; then mv "$dir/config.yaml" "$dir/config.unfinished.yaml"; fi
   run "$dir" python tools/train.py checkpoint_dir="$dir" "$@" ${TRAIN_ARGS:-}
