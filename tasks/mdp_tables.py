@@ -85,6 +85,7 @@ def reset_events(std_q: float = RESET_NOISE_STD["joint"], std_qd: float = RESET_
 # Start states (top-level `start=`, standup/jobs/train.py): where along the reference an episode begins.
 # Each edits a task's env config in place: the start_frame event's frames and the start-state curriculum.
 START_FRAMES_PAPER = 6  # the paper: a frame drawn from the first 6 reference frames
+START_CURRICULUM_UNTIL = 0.7  # start=curriculum: training progress by which the start frames reach the paper's 6
 
 
 def start_paper(env) -> None:
@@ -99,8 +100,8 @@ def start_whole(env) -> None:
     env.curriculum.pop("start_state", None)
 
 
-def start_curriculum(env, until: float = 0.7) -> None:
-    """The whole reference at first, annealed linearly to the paper's first 6 frames by 70 % of training."""
+def start_curriculum(env, until: float = START_CURRICULUM_UNTIL) -> None:
+    """The whole reference at first, annealed linearly to the paper's first 6 frames by progress ``until``."""
     env.events["start_frame"].params["start_frames"] = -1
     env.curriculum["start_state"] = CurriculumTermCfg("anneal_start_frames", {"end": START_FRAMES_PAPER, "until": until})
 

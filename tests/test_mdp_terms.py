@@ -212,12 +212,12 @@ def test_start_state_curriculum_anneals_from_the_whole_motion_to_the_first_frame
                     motion_qpos=torch.zeros(1000, 36))
     for p, expect in [(0.0, 1000), (0.35, 503), (0.7, 6), (1.0, 6)]:
         env.training_progress = lambda p=p: p
-        assert curriculum.anneal_start_frames(env, "start_frame", end=6, until=0.7) == expect
+        assert curriculum.anneal_start_frames(env, end=6, until=0.7, term="start_frame") == expect
         assert env.event_manager.get_term_cfg("start_frame").params["start_frames"] == expect
     with pytest.raises(ValueError, match="end=0 must be in \\[1, 1000\\]"):
-        curriculum.anneal_start_frames(env, end=0)
+        curriculum.anneal_start_frames(env, end=0, until=0.7)
     with pytest.raises(ValueError, match="until=0"):
-        curriculum.anneal_start_frames(env, until=0.0)
+        curriculum.anneal_start_frames(env, end=6, until=0.0)
 
 
 def test_unknown_terms_name_the_problem():

@@ -26,10 +26,11 @@ def linear_param(env, term: str, param: str, start: float, end: float) -> float:
 
 
 @register("curriculum")
-def anneal_start_frames(env, term: str = "start_frame", end: int = 6, until: float = 0.7) -> int:
+def anneal_start_frames(env, end: int, until: float, term: str = "start_frame") -> int:
     """Start-state curriculum: event ``term``'s ``start_frames`` goes linearly from every reference frame
     (reference-state initialisation over the whole motion) at progress 0 to the first ``end`` frames
-    (the paper's start) at progress ``until``, and stays there."""
+    (the paper's start) at progress ``until``, and stays there. ``end`` and ``until`` have no defaults here:
+    the task table (``tasks/mdp_tables.py``: START_FRAMES_PAPER, START_CURRICULUM_UNTIL) is their one source."""
     if not 0.0 < until <= 1.0:
         raise ValueError(f"anneal_start_frames: until={until} must be in (0, 1]")
     frames = len(env.motion_qpos)
