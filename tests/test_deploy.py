@@ -254,3 +254,61 @@ def test_ship_policy_exports(tmp_path):
     (run / "config.yaml").write_bytes(SHIPPED.with_suffix(".yaml").read_bytes())
     run_tool(str(ROOT / "tools" / "ship_policy.py"), str(run), "mine", "--dest", str(tmp_path / "p"))
     assert {p.name for p in (tmp_path / "p" / "exported" / "mine").iterdir()} == {"policy.onnx", "policy.pt", "policy.json"}
+
+
+def test_sim2sim_viewer_plays_the_policy_at_real_time_and_restarts_each_episode(monkeypatch):
+    """``standup-sim2sim --viewer`` without a display: a stand-in for ``mujoco.viewer.launch_passive``
+    records what the loop does with the real plain-MuJoCo sim. It must show the sim's own model and data,
+    sync once per policy step, advance the physics by one control period (frame_skip x timestep) a step,
+    start again from the reference's frame 0 after ``--steps`` steps, sleep what is left of each period
+    (real time), and return as soon as the window is closed."""
+    import mujoco.viewer
+
+    from standup.cli import sim2sim as cli
+    from standup.deploy import sim2sim as S
+
+    sim = S.load(ROOT / "policies" / "exported" / "g1_soft_default")
+    q0 = sim.reset().copy()
+    log = {"times": [], "resets": 0, "sleeps": []}
+    real_reset = sim.reset
+
+    def counting_reset():
+        log["resets"] += 1
+        return real_reset()
+
+    monkeypatch.setattr(sim, "reset", counting_reset)
+
+    class FakeViewer:
+        def __init__(self, model, data):
+            assert model is sim.model and data is sim.data  # the viewer shows the sim being stepped
+            self.syncs, self.closed_after = 0, 7  # closed after two episodes of 3 steps and 1 step of a third
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def is_running(self):
+            return self.syncs < self.closed_after
+
+        def lock(self):
+            import contextlib
+            return contextlib.nullcontext()
+
+        def sync(self):
+            self.syncs += 1
+            log["times"].append(float(sim.data.time))
+
+    monkeypatch.setattr(mujoco.viewer, "launch_passive", FakeViewer)
+    monkeypatch.setattr(cli.time, "sleep", lambda s: log["sleeps"].append(s))
+    clock = iter(np.arange(1000) * 0.003)  # each perf_counter() call 3 ms later: a step (t0 -> after sync) took 3 ms
+    monkeypatch.setattr(cli.time, "perf_counter", lambda: next(clock))
+    cli.view(sim, steps=3)
+
+    assert log["resets"] == 3  # each episode starts again (third one closed during its first step)
+    assert len(log["times"]) == 7 and len(log["sleeps"]) == 6  # no sleep after the step where it closed
+    dt = sim.frame_skip * sim.model.opt.timestep
+    assert np.allclose(log["times"], [dt, 2 * dt, 3 * dt, dt, 2 * dt, 3 * dt, dt])  # time restarts with the reset
+    assert sim.dt == pytest.approx(dt) and np.allclose(log["sleeps"], dt - 0.003)  # the rest of each period
+    assert np.allclose(real_reset(), q0)  # each restart is the same state (frame 0, no noise)
