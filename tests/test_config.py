@@ -150,3 +150,16 @@ def test_start_takes_its_option_parameters():
         to_task(compose("config", overrides=["start={name:curriculum,end:3}"]))
     with pytest.raises(ValueError, match="known start states"):
         to_task(compose("config", overrides=["start={until:0.5}"]))
+
+
+def test_visual_only_geoms_from_the_command_line():
+    """env.robot.visual_only=[...] reaches the task config and the scene it builds (the study's nohand cell)."""
+    from standup.sim import scene
+
+    hands = ["left_hand_collision", "right_hand_collision"]
+    cfg = to_task(compose("config", overrides=["task=g1_hard", f"env.robot.visual_only=[{','.join(hands)}]"]))
+    assert list(cfg.env.robot.visual_only) == hands
+    m = scene.build_robot_model(cfg.env.floor, cfg.env.robot)
+    assert [int(m.geom_contype[m.geom(n).id]) for n in hands] == [0, 0]
+    assert int(m.geom_contype[m.geom("left_wrist_collision").id]) == 1  # the wrist still collides
+    assert list(to_task(compose("config")).env.robot.visual_only) == []  # the default: every geom collides

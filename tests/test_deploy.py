@@ -312,3 +312,20 @@ def test_sim2sim_viewer_plays_the_policy_at_real_time_and_restarts_each_episode(
     assert np.allclose(log["times"], [dt, 2 * dt, 3 * dt, dt, 2 * dt, 3 * dt, dt])  # time restarts with the reset
     assert sim.dt == pytest.approx(dt) and np.allclose(log["sleeps"], dt - 0.003)  # the rest of each period
     assert np.allclose(real_reset(), q0)  # each restart is the same state (frame 0, no noise)
+
+
+def test_visual_only_geoms_travel_to_policy_json_and_sim2sim(tmp_path):
+    """A policy trained with env.robot.visual_only: the export records the geoms and plain MuJoCo builds the
+    same scene (those geoms touch nothing); a policy without them writes no such key (shipped exports unchanged)."""
+    from standup.deploy import sim2sim as S
+    from standup.deploy.export import export
+
+    hands = ["left_hand_collision", "right_hand_collision"]
+    spec = export(SHIPPED, tmp_path / "nohand", overrides={"env.robot.visual_only": hands})
+    assert spec["robot"]["visual_only"] == hands
+    m = S.load(tmp_path / "nohand").model
+    assert [int(m.geom_contype[m.geom(n).id]) for n in hands] == [0, 0]
+    assert int(m.geom_contype[m.geom("left_wrist_collision").id]) == 1
+    shipped = json.loads((ROOT / "policies" / "exported" / "g1_soft_default" / "policy.json").read_text())
+    assert "visual_only" not in shipped["robot"]
+    assert int(S.load(ROOT / "policies" / "exported" / "g1_soft_default").model.geom_contype[m.geom(hands[0]).id]) == 1

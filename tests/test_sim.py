@@ -73,6 +73,47 @@ def test_floor_priority_must_exceed_robot_geoms():
         scene.build_model(f)
 
 
+HANDS = ["left_hand_collision", "right_hand_collision"]
+
+
+def test_visual_only_geoms_touch_nothing_and_nothing_else_changes():
+    """env.robot.visual_only (the authors' scene: no hand collision). A pose with the hands pushed 5 cm into
+    the floor: plain MuJoCo finds hand-floor contacts in the default scene, none with the hands visual only,
+    and every other contact (and every other geom's contype/conaffinity) is the same."""
+    from standup.sim.robot import RobotCfg
+
+    f = floor.hard()
+    m0 = scene.build_robot_model(f, RobotCfg())
+    m1 = scene.build_robot_model(f, RobotCfg(visual_only=HANDS))
+    hands = [m0.geom(n).id for n in HANDS]
+    assert all(m0.geom_contype[h] == 1 and m1.geom_contype[h] == 0 and m1.geom_conaffinity[h] == 0 for h in hands)
+    others = [g for g in range(m0.ngeom) if g not in hands]
+    assert np.array_equal(m0.geom_contype[others], m1.geom_contype[others])
+    assert np.array_equal(m0.geom_conaffinity[others], m1.geom_conaffinity[others])
+
+    def contacts(m):
+        d = lying_state(m, noise=0.0)
+        hz = min(d.geom_xpos[h][2] for h in hands)
+        d.qpos[2] -= hz + 0.05 - m.geom_size[hands[0]][0]  # the lower hand's axis 5 cm below its radius
+        mujoco.mj_forward(m, d)
+        pairs = {tuple(sorted((int(c.geom[0]), int(c.geom[1])))) for c in d.contact[: d.ncon]}
+        sim = WarpSim(m, 1, device="cpu")  # MuJoCo Warp filters the same pairs
+        sim.set_state(torch.arange(1), torch.tensor(d.qpos)[None], torch.tensor(d.qvel)[None], torch.tensor(d.ctrl)[None])
+        sim.forward()
+        act = sim.active_contacts()
+        warp = {tuple(sorted(map(int, g))) for g in sim.contact_geom[act]}
+        assert warp == pairs, (warp ^ pairs)
+        return pairs
+
+    c0, c1 = contacts(m0), contacts(m1)
+    floor_id = m0.geom("floor").id
+    assert any(tuple(sorted((floor_id, h))) in c0 for h in hands)  # the hands reach the floor ...
+    assert not any(h in pair for pair in c1 for h in hands)  # ... and touch nothing when visual only
+    assert c1 == {p for p in c0 if not set(p) & set(hands)}  # every other contact stays
+    with pytest.raises(KeyError, match="no geom named 'left_hand_colision' in the model. Did you mean 'left_hand_collision'"):
+        scene.build_robot_model(f, RobotCfg(visual_only=["left_hand_colision"]))
+
+
 def test_bad_floor_parameters_are_rejected():
     with pytest.raises(ValueError, match="solimp"):
         floor.FloorCfg(solimp=[0.9, 1.2, 0.001])

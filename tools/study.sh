@@ -21,6 +21,8 @@
 #   mb48      PPO: 48 minibatches of 2048 samples (the paper's SB3 minibatch; ~12x the gradient steps), both stages
 #   fixedlr   PPO: fixed learning rate 3e-4 in the hard stage instead of KL-adaptive
 #   fric06    contact: floor friction 0.6 (the authors' foot friction), both stages
+#   nohand    contact: the hands collide with nothing (env.robot.visual_only; the authors' rubber hand is a
+#             visual mesh), both stages and the evaluations (they read the run's config)
 #   track     the tracking-only ablation on the clip (the paper's ablation is on the clip)
 # WORLDS=N (the tasks' num_envs: 4096) trains every stage at N worlds with the same samples and the same
 #   minibatch size: iterations / (N/4096), minibatches x (N/4096), read from the task configs; results go to
@@ -61,8 +63,9 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args
     mb48)     echo "$CLIP|complete|||agent.num_mini_batches=48" ;;
     fixedlr)  echo "$CLIP|complete|agent.schedule=fixed||" ;;
     fric06)   echo "$CLIP|complete|||env.floor.friction=[0.6,0.005,0.0001]" ;;
+    nohand)   echo "$CLIP|complete|||env.robot.visual_only=[left_hand_collision,right_hand_collision]" ;;
     track)    echo "$CLIP|ablation|||" ;;
-    *) echo "[study] unknown cell '$1' (known: default ablation paper rsi ssc ground authors mb48 fixedlr fric06 track)" >&2
+    *) echo "[study] unknown cell '$1' (known: default ablation paper rsi ssc ground authors mb48 fixedlr fric06 nohand track)" >&2
        return 2 ;;
   esac
 }

@@ -94,7 +94,7 @@ def export(checkpoint: str | Path | None, out: str | Path | None = None, overrid
 
     ckpt, cfg_path = checkpoint_and_config(None if checkpoint is None else str(checkpoint))
     task = build_task(cfg_path, dict(overrides or {}))
-    model = build_model(task.env.floor)
+    model = build_model(task.env.floor, visual_only=tuple(task.env.robot.visual_only))
     motion = load_motion(task.env.motion, model, height=task.env.motion_height)
     actor = load_actor(ckpt, task.agent)
     out = Path(out) if out else ckpt.parent / f"{ckpt.stem}_export"

@@ -53,7 +53,7 @@ class Sim2Sim:
         from standup.sim.scene import RobotIndex, build_model
 
         self.spec = spec
-        self.model = build_model(floor)
+        self.model = build_model(floor, visual_only=tuple(spec["robot"].get("visual_only", ())))
         self.floor = floor
         self.robot = RobotIndex.from_model(self.model)
         rob, act, tim = spec["robot"], spec["action"], spec["timing"]

@@ -59,7 +59,9 @@ def make_spec(task, model: mujoco.MjModel, motion, motion_file: Path, obs_size: 
         "robot": {"model": G1_XML.name, "model_sha256": sha256(G1_XML), "joint_names": list(idx.joint_names),
                   "qpos_adr": [int(a) for a in model.jnt_qposadr[model.actuator_trnid[:, 0]]],
                   "dof_adr": [int(a) for a in model.jnt_dofadr[model.actuator_trnid[:, 0]]],
-                  "stand_qpos": _list(idx.stand_qpos), "stand_height_m": float(idx.stand_qpos[2])},
+                  "stand_qpos": _list(idx.stand_qpos), "stand_height_m": float(idx.stand_qpos[2]),
+                  # geoms that collide with nothing (env.robot.visual_only); written only when there are some
+                  **({"visual_only": list(env.robot.visual_only)} if env.robot.visual_only else {})},
         "action": {"size": num_actions, "rule": ACTION_RULE, "scale": float(env.action_scale), "clip": [-1.0, 1.0],
                    "q_ref": "joint angles of the reference frame i_t current when the action is applied",
                    "q_low": _list(idx.ctrl_low), "q_high": _list(idx.ctrl_high), "units": "rad",

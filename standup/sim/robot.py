@@ -18,6 +18,9 @@ class RobotCfg:
     floor_geom: str = "floor"  # name given to the floor plane the scene adds
     stand_key: str = "stand"  # keyframe: the standing pose (q_stand, h_stand)
     fallen_key: str = "fallen"  # keyframe: a lying pose
+    # geoms made visual only (contype = conaffinity = 0: they touch nothing). The authors' scene has no hand
+    # collision (its rubber hand is a visual mesh): [left_hand_collision, right_hand_collision] is that.
+    visual_only: list[str] = field(default_factory=list)
 
     def xml_path(self) -> Path:
         if self.xml is None:

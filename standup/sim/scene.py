@@ -51,8 +51,24 @@ def add_floor(spec: mujoco.MjSpec, floor: FloorCfg, condim: int = 3, name: str =
     )
 
 
-def build_spec(floor: FloorCfg, xml_path: str | Path = G1_XML, floor_name: str = FLOOR_GEOM) -> mujoco.MjSpec:
+def make_visual_only(spec: mujoco.MjSpec, names) -> None:
+    """Geoms ``names`` of ``spec`` collide with nothing (contype = conaffinity = 0); unknown names are refused."""
+    import difflib
+
+    known = [g.name for g in spec.geoms if g.name]
+    for n in names:
+        g = spec.geom(n)
+        if g is None:
+            close = difflib.get_close_matches(n, known, n=1)
+            raise KeyError(f"robot.visual_only: no geom named {n!r} in the model."
+                           + (f" Did you mean {close[0]!r}?" if close else f" Named geoms: {known}"))
+        g.contype, g.conaffinity = 0, 0
+
+
+def build_spec(floor: FloorCfg, xml_path: str | Path = G1_XML, floor_name: str = FLOOR_GEOM,
+               visual_only=()) -> mujoco.MjSpec:
     spec = mujoco.MjSpec.from_file(str(xml_path))
+    make_visual_only(spec, visual_only)
     add_floor(spec, floor, name=floor_name)
     spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
                      rgb1=[0.75, 0.82, 0.9], rgb2=[0.35, 0.4, 0.48], width=256, height=256)  # visual only
@@ -61,13 +77,14 @@ def build_spec(floor: FloorCfg, xml_path: str | Path = G1_XML, floor_name: str =
     return spec
 
 
-def build_model(floor: FloorCfg, xml_path: str | Path = G1_XML, floor_name: str = FLOOR_GEOM) -> mujoco.MjModel:
-    return build_spec(floor, xml_path, floor_name).compile()
+def build_model(floor: FloorCfg, xml_path: str | Path = G1_XML, floor_name: str = FLOOR_GEOM,
+                visual_only=()) -> mujoco.MjModel:
+    return build_spec(floor, xml_path, floor_name, visual_only).compile()
 
 
 def build_robot_model(floor: FloorCfg, robot: RobotCfg) -> mujoco.MjModel:
-    """``robot``'s MJCF on a floor named ``robot.floor_geom``."""
-    return build_model(floor, robot.xml_path(), robot.floor_geom)
+    """``robot``'s MJCF on a floor named ``robot.floor_geom``, its ``visual_only`` geoms colliding with nothing."""
+    return build_model(floor, robot.xml_path(), robot.floor_geom, tuple(robot.visual_only))
 
 
 @dataclass(frozen=True)
