@@ -90,11 +90,11 @@ def export(checkpoint: str | Path | None, out: str | Path | None = None, overrid
     Returns the written spec; ``out`` defaults to ``<checkpoint stem>_export/`` beside it."""
     from standup.jobs.play import build_task, checkpoint_and_config
     from standup.motion import load_motion, resolve_motion_path
-    from standup.sim.scene import build_model
+    from standup.sim.scene import build_robot_model
 
     ckpt, cfg_path = checkpoint_and_config(None if checkpoint is None else str(checkpoint))
     task = build_task(cfg_path, dict(overrides or {}))
-    model = build_model(task.env.floor, visual_only=tuple(task.env.robot.visual_only))
+    model = build_robot_model(task.env.floor, task.env.robot)  # the scene the policy was trained in
     motion = load_motion(task.env.motion, model, height=task.env.motion_height)
     actor = load_actor(ckpt, task.agent)
     out = Path(out) if out else ckpt.parent / f"{ckpt.stem}_export"

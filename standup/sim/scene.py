@@ -7,6 +7,7 @@ authors' scene let the feet, at priority 1, escape the soft floor).
 
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -53,8 +54,6 @@ def add_floor(spec: mujoco.MjSpec, floor: FloorCfg, condim: int = 3, name: str =
 
 def make_visual_only(spec: mujoco.MjSpec, names) -> None:
     """Geoms ``names`` of ``spec`` collide with nothing (contype = conaffinity = 0); unknown names are refused."""
-    import difflib
-
     known = [g.name for g in spec.geoms if g.name]
     for n in names:
         g = spec.geom(n)
