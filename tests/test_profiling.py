@@ -176,6 +176,7 @@ def test_bench_split_has_no_per_step_nan_check_host_syncs():
     assert rows.get("rsl_rl check_nan (per step)", {"syncs": 0})["syncs"] == 0
     flag = rows["NaN/inf flag, obs + rewards (per step, on device)"]
     assert flag["calls"] == 6 and flag["syncs"] == 0
-    guard = rows["NaN guard on rollout flag + losses (per iteration)"]
-    assert guard["calls"] == 1 and guard["syncs"] == 1  # flags and policy std in one copy
+    for section in ("NaN guard on the rollout flag (per iteration, before the update)",
+                    "NaN guard on losses + policy std (per iteration)"):
+        assert rows[section]["calls"] == 1 and rows[section]["syncs"] == 1, section  # one copy each
     assert rows["rollout storage (alg.process_env_step)"]["calls"] == 6

@@ -124,7 +124,8 @@ TRAIN_SECTIONS = (  # (object path from (runner, env), attribute, row) in the ta
     ("runner.logger", "process_env_step", "rsl_rl logger, per step"),
     ("runner.alg", "compute_returns", "returns + advantages"),
     ("alg_class", "update", "PPO update (alg.update)"),
-    ("FiniteGuard", "check", "NaN guard on rollout flag + losses (per iteration)"),
+    ("FiniteGuard", "check_rollout", "NaN guard on the rollout flag (per iteration, before the update)"),
+    ("FiniteGuard", "check", "NaN guard on losses + policy std (per iteration)"),
     ("runner.logger", "log", "rsl_rl logger, per iteration (+ console)"),
     ("runner", "learn", "rsl_rl loop: rest"),
 )

@@ -114,33 +114,50 @@ class RolloutFlag:
 
 
 class FiniteGuard:
-    """Checks each iteration's rollout (a :class:`RolloutFlag`), losses and the policy's action std
-    (one host sync per iteration)."""
+    """Checks each iteration's rollout (a :class:`RolloutFlag`, before the PPO update), then its losses and
+    the policy's action std (after it): one host sync each, per iteration.
 
-    def __init__(self, first_iteration: int, last_finite: int | None = None):
-        self.iteration, self.last_finite = first_iteration, last_finite
+    Under ``torchrun`` (``world_size`` > 1) each check sums its flags over the ranks in the same sync (one
+    all-reduce of a few integers; every rank runs both checks once an iteration, in the same order), so all
+    ranks stop at the same point naming the first cause, also where only another rank's worlds went
+    non-finite: checked before the update, a NaN reward on one rank never reaches the averaged gradients.
+    The message says on how many ranks."""
 
-    def check(self, loss_dict: dict, action_std: torch.Tensor, rollout: RolloutFlag | None = None) -> None:
-        names, flags = rollout.take() if rollout is not None else ([], None)
-        std_bad = ~torch.isfinite(action_std).all()
-        flags = (torch.cat([flags.to(std_bad.device), std_bad[None]]) if flags is not None else std_bad[None]).tolist()
-        err = self._rollout_error(names, flags)
+    def __init__(self, first_iteration: int, last_finite: int | None = None, world_size: int = 1):
+        self.iteration, self.last_finite, self.world_size = first_iteration, last_finite, int(world_size)
+
+    def check_rollout(self, rollout: RolloutFlag) -> None:
+        names, flags = rollout.take()
+        if flags is None:
+            return
+        counts = self._sum_over_ranks(flags)
+        err = self._rollout_error(names, counts, self._ranks(counts))
         if err:
             raise err
+
+    def check(self, loss_dict: dict, action_std: torch.Tensor, rollout: RolloutFlag | None = None) -> None:
+        """After the update (``rollout``: check it here too, for a caller without a pre-update hook)."""
+        if rollout is not None:
+            self.check_rollout(rollout)
         bad = [k for k, v in loss_dict.items() if v is not None and not _finite(v)]
-        if flags[-1]:
+        std_bad = ~torch.isfinite(action_std).all()
+        counts = self._sum_over_ranks(torch.stack([std_bad, torch.tensor(bool(bad), device=std_bad.device)]))
+        if counts[1] and not bad:
+            bad.append("loss (on another rank)")
+        if counts[0]:
             bad.append("policy std")
         if bad:
             raise NonFiniteTrainingError(
-                f"training stopped at iteration {self.iteration}: non-finite {', '.join(bad)} "
+                f"training stopped at iteration {self.iteration}: non-finite {', '.join(bad)}{self._ranks(counts)} "
                 f"({', '.join(f'{k}={v}' for k, v in loss_dict.items())}); the last finite iteration was "
                 f"{self._last()} (resume= continues from the newest checkpoint; lower the learning rate or check "
                 "the rewards)")
         self.last_finite, self.iteration = self.iteration, self.iteration + 1
 
     def check_failure(self, rollout: RolloutFlag, exc: BaseException) -> None:
-        """After ``exc`` broke the iteration (e.g. torch refusing a NaN std in a PPO update fed NaN rewards):
-        raise the rollout's non-finite env outputs instead, if it had any."""
+        """After ``exc`` broke the iteration (e.g. torch refusing a NaN std in the rollout): raise this rank's
+        rollout's non-finite env outputs instead, if it had any (no collective: the other ranks may be
+        elsewhere)."""
         names, flags = rollout.take()
         try:
             err = flags is not None and self._rollout_error(names, flags.tolist())
@@ -149,15 +166,28 @@ class FiniteGuard:
         if err:
             raise err from exc
 
+    def _sum_over_ranks(self, flags: torch.Tensor) -> list[int]:
+        """Per flag, how many ranks raised it (this rank's 0/1 without torchrun); the one host sync."""
+        counts = flags.long()
+        if self.world_size > 1:
+            torch.distributed.all_reduce(counts)
+        return counts.tolist()
+
+    def _ranks(self, counts: list[int]) -> str:
+        """' on k of W ranks' where the flags were summed over ranks; '' otherwise."""
+        if self.world_size <= 1 or not any(counts):
+            return ""
+        return f" on {max(counts)} of {self.world_size} ranks"
+
     def _last(self):
         return "none" if self.last_finite is None else self.last_finite
 
-    def _rollout_error(self, names: list[str], flags: list[bool]) -> NonFiniteTrainingError | None:
+    def _rollout_error(self, names: list[str], flags: list, where: str = "") -> NonFiniteTrainingError | None:
         env_bad = [n for n, f in zip(names, flags) if f]
         if env_bad:
             return NonFiniteTrainingError(
                 f"training stopped at iteration {self.iteration}: non-finite {', '.join(env_bad)} from the env in "
-                f"the rollout (NaN/inf); the last finite iteration was {self._last()} (resume= continues from the "
+                f"the rollout{where} (NaN/inf); the last finite iteration was {self._last()} (resume= continues from the "
                 "newest checkpoint; check the env's observation and reward terms)")
         return None
 
@@ -231,17 +261,19 @@ class StandUpRunner(OnPolicyRunner):
 
     def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False) -> None:
         """rsl_rl's loop; every rollout's observations and rewards (a device-side :class:`RolloutFlag`, filled
-        at each step without a host sync, in place of rsl_rl's per-step ``check_nan``), every PPO update's
-        losses and the policy std are checked for NaN/inf once an iteration, after the update (or when an
-        error breaks the iteration: non-finite env outputs are then named as its cause)."""
+        at each step without a host sync, in place of rsl_rl's per-step ``check_nan``) are checked for NaN/inf
+        once an iteration before the PPO update, its losses and the policy std after it (and when an error
+        breaks the rollout, non-finite env outputs are named as its cause); see :class:`FiniteGuard`."""
         start = self.current_learning_iteration
-        guard, rollout = FiniteGuard(start, start - 1 if start > 0 else None), RolloutFlag()
+        world = self.gpu_world_size if self.is_distributed else 1
+        guard, rollout = FiniteGuard(start, start - 1 if start > 0 else None, world), RolloutFlag()
         alg, update, process = self.alg, self.alg.update, self.alg.process_env_step
         own = {k: vars(alg)[k] for k in ("update", "process_env_step") if k in vars(alg)}  # e.g. a profiler's
 
         def checked_update():
+            guard.check_rollout(rollout)
             losses = update()
-            guard.check(losses, alg.get_policy().output_std, rollout)
+            guard.check(losses, alg.get_policy().output_std)
             return losses
 
         def flagged_step(obs, rewards, dones, extras):
