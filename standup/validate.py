@@ -6,12 +6,20 @@ policy on wrong physics or on NaN losses, and exit 0. These checks turn them int
 
 from __future__ import annotations
 
+import difflib
 import math
 from numbers import Real
 
 # The G1 makes <= 28 contacts (standing; lying <= 20; standup.config.SimCfg): fewer slots drop contacts.
 MIN_NCONMAX = 32
 MIN_NJMAX = 4 * MIN_NCONMAX  # a pyramidal condim-3 contact takes 4 constraint rows
+
+
+def did_you_mean(name: str, choices, cutoff: float = 0.6) -> str:
+    """' Did you mean 'x'?' for the choice nearest ``name`` (difflib), or '' if none is close: the hint every
+    unknown-name error in the project ends with."""
+    close = difflib.get_close_matches(name, list(choices), n=1, cutoff=cutoff)
+    return f" Did you mean {close[0]!r}?" if close else ""
 
 
 class ConfigValueError(ValueError):

@@ -71,3 +71,13 @@ def test_stochastic_needs_a_policy():
 
     with pytest.raises(ValueError, match="stochastic=true samples the policy"):
         play(checkpoint="none", stochastic=True, device="cpu")
+
+
+def test_a_mistyped_play_key_names_the_nearest_one():
+    from standup.cli.play import check_keys
+
+    with pytest.raises(SystemExit, match=r"unknown key 'num_env'\. Did you mean 'num_envs'\?"):
+        check_keys({"num_env": 4})
+    with pytest.raises(SystemExit, match=r"unknown key 'zzz'\. \(standup-play --help"):  # nothing close: no guess
+        check_keys({"zzz": 1})
+    check_keys({"num_envs": 4, "env.floor.name": "hard"})  # known keys and env.* overrides pass

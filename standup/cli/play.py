@@ -14,9 +14,10 @@ floor=hard|soft, motion=<name or file>, and any env.* key of the task config (en
 
 from __future__ import annotations
 
-import difflib
 import inspect
 import sys
+
+from standup.validate import did_you_mean
 
 # what each key of standup.jobs.play.run means (--help prints them with their defaults)
 KEYS = {
@@ -65,9 +66,7 @@ def check_keys(flat: dict) -> None:
     for k in flat:
         if k in keys or k.startswith("env."):
             continue
-        near = difflib.get_close_matches(k, keys, n=1, cutoff=0.6)
-        hint = f"; did you mean {near[0]!r}?" if near else ""
-        raise SystemExit(f"standup-play: unknown key {k!r}{hint} (standup-play --help lists the keys)")
+        raise SystemExit(f"standup-play: unknown key {k!r}.{did_you_mean(k, keys)} (standup-play --help lists the keys)")
 
 
 def parse(argv) -> dict:

@@ -8,11 +8,11 @@ term, the parameter and the accepted ones. Calls then pass the parameters straig
 
 from __future__ import annotations
 
-import difflib
 import inspect
 from typing import Callable
 
 from standup.managers.terms import TermCfg, resolve
+from standup.validate import did_you_mean
 
 
 def term_params(func: Callable, num_leading: int) -> tuple[set[str] | None, set[str]]:
@@ -37,9 +37,7 @@ def check_params(kind: str, name: str, term: TermCfg, accepted: set[str] | None,
     given = set(term.params)
     if accepted is not None:
         for p in sorted(given - accepted):
-            close = difflib.get_close_matches(p, accepted, n=1)
-            hint = f" Did you mean {close[0]!r}?" if close else ""
-            raise ValueError(f"{where}: unknown parameter {p!r}.{hint} Accepted parameters: {sorted(accepted)}")
+            raise ValueError(f"{where}: unknown parameter {p!r}.{did_you_mean(p, accepted)} Accepted parameters: {sorted(accepted)}")
     missing = sorted(required - given)
     if missing:
         raise ValueError(f"{where}: missing parameter(s) {missing}. Accepted parameters: {sorted(accepted or required)}")
@@ -84,9 +82,7 @@ class ManagerBase:
     def get_term_cfg(self, name: str) -> TermCfg:
         """The live config of term ``name`` (its ``params`` are what the next call receives)."""
         if name not in self.terms:
-            close = difflib.get_close_matches(name, self.terms, n=1)
-            hint = f" Did you mean {close[0]!r}?" if close else ""
-            raise KeyError(f"no {self.kind} term {name!r}.{hint} Terms: {self.names}")
+            raise KeyError(f"no {self.kind} term {name!r}.{did_you_mean(name, self.terms)} Terms: {self.names}")
         return self.terms[name][1]
 
     def set_term_cfg(self, name: str, cfg: TermCfg):

@@ -11,10 +11,11 @@ for user terms that live outside standup.
 
 from __future__ import annotations
 
-import difflib
 import importlib
 from dataclasses import dataclass, field
 from typing import Any, Callable
+
+from standup.validate import did_you_mean
 
 KINDS = ("observation", "reward", "termination", "event", "curriculum", "command", "action")
 _REGISTRY: dict[str, dict[str, Callable]] = {k: {} for k in KINDS}
@@ -67,9 +68,7 @@ def resolve(kind: str, name: str) -> Callable:
     _import_builtin(kind)
     table = _REGISTRY[kind]
     if name not in table:
-        close = difflib.get_close_matches(name, table, n=3)
-        hint = f" Did you mean {close}?" if close else ""
-        raise KeyError(f"unknown {kind} term {name!r}.{hint} Known {kind} terms: {sorted(table)}")
+        raise KeyError(f"unknown {kind} term {name!r}.{did_you_mean(name, table)} Known {kind} terms: {sorted(table)}")
     return table[name]
 
 

@@ -7,7 +7,6 @@ authors' scene let the feet, at priority 1, escape the soft floor).
 
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,6 +16,7 @@ import numpy as np
 from standup.paths import G1_XML
 from standup.sim.floor import FloorCfg
 from standup.sim.robot import RobotCfg
+from standup.validate import did_you_mean
 
 FLOOR_GEOM = RobotCfg.floor_geom
 
@@ -58,9 +58,8 @@ def make_visual_only(spec: mujoco.MjSpec, names) -> None:
     for n in names:
         g = spec.geom(n)
         if g is None:
-            close = difflib.get_close_matches(n, known, n=1)
             raise KeyError(f"robot.visual_only: no geom named {n!r} in the model."
-                           + (f" Did you mean {close[0]!r}?" if close else f" Named geoms: {known}"))
+                           + (did_you_mean(n, known) or f" Named geoms: {known}"))
         g.contype, g.conaffinity = 0, 0
 
 
