@@ -112,26 +112,34 @@ def test_the_physics_sees_the_per_world_gains_and_centres_of_mass(env):
     e.reset()
 
 
-def test_latency_applies_the_action_from_k_steps_before(env):
+def test_latency_delays_the_whole_pd_target_by_k_steps(env):
+    """A robot's command arrives late as a whole: world w's motors get q_cmd(t - k) = clip(q_ref(t - k) + scale *
+    a_{t - k}), the reference of that step included (not q_ref(t) + scale * a_{t - k}); before k steps have
+    passed they hold the reset pose."""
     e = env
     e.reset()
     e.action_delay.delay = torch.tensor([0, 1, 2])
+    hold = e.sim.ctrl.clone()  # the reset pose the action term holds
     gen = torch.Generator().manual_seed(0)
-    history = []
-    for t in range(5):
+    commands, refs = [], []
+    for t in range(20):
         a = 0.5 * torch.rand(N, e.num_actions, generator=gen) - 0.25
-        history.append(a)
-        ref = e.ref_qpos[:, 7:].clone()
+        refs.append(e.ref_qpos[:, 7:].clone())
+        commands.append((refs[-1] + e.cfg.action_scale * a).clamp(e.ctrl_low, e.ctrl_high))
         e.step(a)
         for w, k in enumerate((0, 1, 2)):
-            applied = history[t - k][w] if t >= k else torch.zeros(e.num_actions)  # 0 before k steps have passed
-            expected = (ref[w] + e.cfg.action_scale * applied).clamp(e.ctrl_low, e.ctrl_high)
+            expected = commands[t - k][w] if t >= k else hold[w]
             torch.testing.assert_close(e.sim.ctrl[w], expected, msg=f"world {w}, delay {k}, step {t}")
         assert torch.equal(e.actions, a)  # the observation's last action is the policy's own
-    e.reset()  # a reset empties the delay line: delay 2 applies zeros again
+    # (by then the reference moves by more than the tolerance per step, so a delayed residual on the
+    # current reference would have failed above)
+    assert float((refs[-1] - refs[-3]).abs().max()) > 1e-2
+    e.reset()  # a reset refills the delay line with the reset pose: delay 2 holds it for two steps
     e.action_delay.delay = torch.tensor([0, 1, 2])  # (the reset drew new delays)
+    hold = e.sim.ctrl.clone()
     e.step(torch.ones(N, e.num_actions) * 0.2)
-    torch.testing.assert_close(e.sim.ctrl[2], e.ref_qpos_at_action[2].clamp(e.ctrl_low, e.ctrl_high))
+    torch.testing.assert_close(e.sim.ctrl[1:], hold[1:])
+    torch.testing.assert_close(e.sim.ctrl[0], (e.ref_qpos_at_action[0] + e.cfg.action_scale * 0.2).clamp(e.ctrl_low, e.ctrl_high))
 
 
 def test_latency_range_is_checked(env):

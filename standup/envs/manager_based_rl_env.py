@@ -53,9 +53,9 @@ class ManagerBasedRLEnv(VecEnv):
         self.reset_qpos = torch.zeros_like(self.qpos)  # staging state the reset events write
         self.reset_qvel = torch.zeros_like(self.qvel)
         self._geom_foot = self._foot_of_geom()
-        # Hooks event terms may register (standup.mdp.randomization): f(env, a) -> a on the clipped action
-        # before the action term's targets; f(env, qpos, qvel) -> (qpos, qvel) on the command's reference.
-        self.action_transforms: list = []
+        # Hooks event terms may register (standup.mdp.randomization): f(env, ctrl) -> ctrl on the action
+        # term's PD targets before they reach the sim; f(env, qpos, qvel) -> (qpos, qvel) on the command's reference.
+        self.ctrl_transforms: list = []
         self.reference_transforms: list = []
         # -- counters
         self.episode_length_buf = torch.zeros(num_envs, dtype=torch.long, device=dev)

@@ -12,7 +12,8 @@ from standup.sim.scene import column_index
 class ResidualJointPosition:
     """PD targets q_cmd = clip(q_ref + scale * clip(a, -clip, clip), joint limits), with q_ref the joint
     positions of command term ``command`` (its ``joint_pos_target``) at the step the action is taken; a
-    reset world holds its reset pose. One action per actuator."""
+    reset world holds its reset pose. One action per actuator. The env's ``ctrl_transforms`` (e.g. action
+    latency) then act on the whole target q_cmd, as a robot's delayed command would."""
 
     def __init__(self, env, command: str = "motion", scale: float = 0.25, clip: float = 1.0):
         self.env, self.command, self.scale, self.clip = env, command, scale, clip
@@ -30,10 +31,10 @@ class ResidualJointPosition:
 
     def apply(self):
         self.target = self.env.command_manager.get_term(self.command).joint_pos_target
-        a = self._action
-        for transform in self.env.action_transforms:  # e.g. action latency; env.actions stays the policy's
-            a = transform(self.env, a)
-        self.env.sim.ctrl[:] = (self.target + self.scale * a).clamp(self.low, self.high)
+        ctrl = (self.target + self.scale * self._action).clamp(self.low, self.high)
+        for transform in self.env.ctrl_transforms:  # e.g. action latency; env.actions stays the policy's
+            ctrl = transform(self.env, ctrl)
+        self.env.sim.ctrl[:] = ctrl
 
     def reset(self, mask: torch.Tensor):
         hold = self.env.reset_qpos[:, self._joints].clamp(self.low, self.high)

@@ -13,11 +13,12 @@ never from the current per-world value, so repeated draws do not compound. Deriv
 ``mujoco_warp.set_const`` would recompute after a mass change (``body_subtreemass``, ``body_invweight0``,
 ``dof_invweight0``: only the constraint solver's regularisation scale) keep the nominal model's values.
 
-Two terms change what the env does with its state, through its hooks (``env.action_transforms``: f(env, a) -> a,
-run by the action term; ``env.reference_transforms``: f(env, qpos, qvel) -> (qpos, qvel), run by the reference
+Two terms change what the env does with its state, through its hooks (``env.ctrl_transforms``: f(env, ctrl) -> ctrl
+on the PD targets, run by the action term; ``env.reference_transforms``: f(env, qpos, qvel) -> (qpos, qvel), run by the reference
 command term; a term registers its hook on its first call):
 
-* ``action_latency``: the action reaching the PD targets is the one from ``k`` policy steps before.
+* ``action_latency``: the PD targets reaching the motors are the ones computed ``k`` policy steps before (reference
+  and residual alike: a robot's command arrives late as a whole).
 * ``random_root_yaw``: the start state is turned about the vertical and shifted, and so is the reference
   motion of that world (every reference frame, with the same transform), so ``root_xy_tracking`` and
   ``root_orientation_tracking`` score the robot against a reference in its own frame.
@@ -166,22 +167,23 @@ def pd_gain_scale(env, mask: torch.Tensor, kp_scale_range: tuple[float, float] =
 
 # -- action latency ---------------------------------------------------------------------------------
 class ActionDelay:
-    """A per-world delay line on the action: ``delay[w]`` policy steps (0 .. ``max_delay``).
+    """A per-world delay line on the PD targets: ``delay[w]`` policy steps (0 .. ``max_delay``).
 
-    Called by the env on the clipped action before the PD targets (``env.action_transforms``): returns
-    a_{t - delay}. A world's first step after a reset (``episode_length_buf == 0``) empties its line, so
-    before ``delay`` steps have passed the action is 0 (the residual the env starts an episode with)."""
+    Called by the action term on its targets (``env.ctrl_transforms``): returns q_cmd(t - delay), the
+    reference and the residual of that step together. A world's first step after a reset
+    (``episode_length_buf == 0``) fills its line with the targets it holds then (the reset pose the
+    action term's reset set), so before ``delay`` steps have passed the motors keep that pose."""
 
     def __init__(self, env, max_delay: int):
         self.max_delay = int(max_delay)
         self.delay = torch.zeros(env.num_envs, dtype=torch.long, device=env.device)
-        self.buffer = torch.zeros(env.num_envs, self.max_delay + 1, env.num_actions, device=env.device)
+        self.buffer = torch.zeros(env.num_envs, self.max_delay + 1, env.sim.ctrl.shape[-1], device=env.device)
         self._rows = torch.arange(env.num_envs, device=env.device)
 
-    def __call__(self, env, action: torch.Tensor) -> torch.Tensor:
+    def __call__(self, env, ctrl: torch.Tensor) -> torch.Tensor:
         fresh = (env.episode_length_buf == 0).view(-1, 1, 1)
-        past = torch.where(fresh, torch.zeros_like(self.buffer), self.buffer)
-        self.buffer = torch.cat((action.unsqueeze(1), past[:, :-1]), dim=1)  # [:, k] = a_{t-k}
+        past = torch.where(fresh, env.sim.ctrl.unsqueeze(1).expand_as(self.buffer), self.buffer)
+        self.buffer = torch.cat((ctrl.unsqueeze(1), past[:, :-1]), dim=1)  # [:, k] = q_cmd(t-k)
         return self.buffer[self._rows, self.delay]
 
 
@@ -196,7 +198,7 @@ def action_latency(env, mask: torch.Tensor, delay_range: tuple[float, float] = (
     line = getattr(env, "action_delay", None)
     if line is None:
         line = env.action_delay = ActionDelay(env, max_delay)
-        env.action_transforms.append(line)
+        env.ctrl_transforms.append(line)
     elif line.max_delay != max_delay:
         raise ValueError(f"action_latency: max_delay changed from {line.max_delay} to {max_delay}")
     k = torch.randint(lo, hi + 1, (env.num_envs,), device=env.device)
