@@ -57,3 +57,41 @@ def test_cell_parameters_land_in_the_model(tmp_path):
     t_push = env.event_manager.get_term_cfg("push").interval_range_s[0]
     assert t_push == pytest.approx(0.4 * env.motion.duration)
     assert math.isclose(env.event_manager.get_term_cfg("push").params["speed_range"][0], 0.0)
+
+
+def test_softness_floor_is_the_grids_mapping_through_the_presets():
+    from standup.sim import floor as F
+
+    soft, hard = F.soft(), F.hard()
+    for tc, preset in ((0.02, hard), (0.1, soft)):
+        f = R.softness_floor(soft, tc)
+        np.testing.assert_allclose(f.solref, preset.solref, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(f.solimp, preset.solimp, rtol=0, atol=1e-12)
+        assert f.friction == soft.friction and f.priority == soft.priority
+    f = R.softness_floor(soft, 0.2, friction=0.4)
+    assert f.solref == [0.2, 1.0] and f.friction[0] == 0.4
+    np.testing.assert_allclose(f.solimp, [0.0, 0.95, 0.04375, 0.5, 2.0], atol=1e-12)
+
+
+def test_sim2sim_on_the_soft_preset_is_the_plain_sim2sim_run_and_softer_floors_differ(tmp_path):
+    """--sim2sim's tc = 0.1 s row is standup-sim2sim on the soft floor, number for number; the shipped
+    (paper-faithful) policy stands on the hard and soft presets."""
+    from standup.deploy import sim2sim as S
+    from standup.eval.metrics import per_world_metrics
+    from standup.paths import EXPORTED
+    from standup.sim import floor as F
+
+    folder = EXPORTED / "g1_soft_default"
+    res = R.sim2sim_softness({"paper": str(folder)}, tmp_path, timeconsts=(0.02, 0.1, 0.2), log=None)["paper"]
+    plain = per_world_metrics(S.rollout(S.load(folder, floor=F.soft())))
+    row = res["floor tc=0.1 s"]
+    assert row["final_pelvis_height_m"] == pytest.approx(float(plain["final_pelvis_height_m"][0]), abs=1e-9)
+    assert row["final_uprightness"] == pytest.approx(float(plain["final_uprightness"][0]), abs=1e-9)
+    assert res["floor tc=0.02 s"]["success"] and row["success"]
+    assert abs(res["floor tc=0.2 s"]["final_pelvis_height_m"] - row["final_pelvis_height_m"]) > 1e-3  # the floor reached the sim
+    assert res["floor tc=0.2 s"]["floor"]["solimp"][2] == pytest.approx(0.04375)
+    table = R.sim2sim_table({"paper": res})
+    assert "| floor tc=0.2 s | fails: pelvis" in table
+    written = R.write_outputs({"paper": {}}, tmp_path / "out", sim2sim={"paper": res})
+    assert json.loads((tmp_path / "out" / "sim2sim.json").read_text())["paper"]["floor tc=0.1 s"]["success"] is True
+    assert table in (tmp_path / "out" / "robustness.md").read_text() and len(written) == 4

@@ -4,6 +4,7 @@
   python tools/robustness.py                                             # the shipped g1_soft_default, 1000 worlds a cell
   python tools/robustness.py --policy paper=policies/g1_soft_default.pt --policy robust=logs/g1_robust/<run>
   python tools/robustness.py --num-envs 2 --cells nominal "random yaw" --steps 5 --device cpu   # a smoke run
+  python tools/robustness.py --policy paper=policies/g1_soft_default.pt --sim2sim   # + plain MuJoCo on 3 floors
 """
 
 import argparse
@@ -28,6 +29,11 @@ def main(argv=None) -> int:
     p.add_argument("--no-obs-noise", action="store_true", help="drop the policies' sensor noise")
     p.add_argument("--device", default="auto")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--sim2sim", action="store_true",
+                   help="also export each policy and roll it out once in plain MuJoCo on the floors of time constant "
+                        "--sim2sim-timeconsts (needs the export extra)")
+    p.add_argument("--sim2sim-timeconsts", type=float, nargs="+", default=None, metavar="S",
+                   help="floor time constants [s] for --sim2sim (default 0.02 0.1 0.2)")
     p.add_argument("--out", default="logs/robustness", help="folder for robustness.md, .json and the heat map")
     a = p.parse_args(argv)
 
@@ -50,7 +56,11 @@ def main(argv=None) -> int:
     results = R.evaluate(policies, cells, num_envs=a.num_envs, device=a.device, steps=a.steps, push_phase=a.push_phase,
                          seed=a.seed, obs_noise=not a.no_obs_noise)
     print(R.markdown_table(results))
-    print("[robustness] wrote " + ", ".join(str(x) for x in R.write_outputs(results, a.out)))
+    s2s = None
+    if a.sim2sim or a.sim2sim_timeconsts:
+        s2s = R.sim2sim_softness(policies, a.out, a.sim2sim_timeconsts or R.SIM2SIM_TIMECONSTS)
+        print(R.sim2sim_table(s2s))
+    print("[robustness] wrote " + ", ".join(str(x) for x in R.write_outputs(results, a.out, s2s)))
     return 0
 
 

@@ -11,6 +11,10 @@ without a failure, stood at >= 90 % of the standing height, uprightness >= 0.95)
 Each policy gets one env whose events are the evaluation's own (``eval_events``, the randomisation terms of
 ``standup.mdp.randomization`` at degenerate ranges); a cell only changes their parameters before the
 rollout's reset, so the env (and its CUDA graph) is built once per policy.
+
+``sim2sim_softness`` adds the policies' plain-MuJoCo sim-to-sim (``standup.deploy``: float64, onnxruntime, one
+deterministic rollout from frame 0 without noise) on the floors of ``SIM2SIM_TIMECONSTS``, built with the
+grid's own softness mapping (``standup.mdp.randomization.floor_params_for_timeconst``).
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ import numpy as np
 
 TIMECONSTS = (0.02, 0.05, 0.1, 0.15, 0.2)
 FRICTIONS = (0.4, 0.7, 1.0)
+SIM2SIM_TIMECONSTS = (0.02, 0.1, 0.2)  # the hard preset, the soft one, twice as soft
 NOMINAL = {"timeconst": 0.1, "friction": 1.0, "yaw": False, "push": 0.0, "mass": 1.0, "latency": 0}
 
 
@@ -151,6 +156,74 @@ def evaluate(policies: dict[str, str], cells: list[Cell] | None = None, num_envs
     return results
 
 
+def softness_floor(base, timeconst: float, friction: float = NOMINAL["friction"]):
+    """``base`` (a FloorCfg) with the solref time constant ``timeconst`` [s], solimp dmin and width tied to it
+    as the ``floor_softness`` term ties them, and sliding friction ``friction``; the rest is ``base``'s."""
+    from standup.mdp.randomization import floor_params_for_timeconst
+    from standup.sim.floor import FloorCfg
+
+    import torch
+
+    dmin, width = (float(x) for x in floor_params_for_timeconst(torch.tensor(float(timeconst), dtype=torch.float64)))
+    solimp = list(base.solimp)
+    solimp[0], solimp[2] = dmin, width
+    return FloorCfg(name=f"tc={timeconst:g}s", solref=[float(timeconst), base.solref[1]], solimp=solimp,
+                    friction=[float(friction), *base.friction[1:]], priority=base.priority)
+
+
+def exported_policy(checkpoint: str, out: Path) -> Path:
+    """An export folder for ``checkpoint``: the folder itself if it holds a policy.json, else a fresh export
+    into ``out`` (needs the ``export`` extra)."""
+    path = Path(checkpoint)
+    if path.is_dir() and (path / "policy.json").is_file():
+        return path
+    try:
+        from standup.deploy.export import export
+    except ImportError as e:
+        raise SystemExit(f"sim-to-sim needs the export extra (onnx, onnxruntime): pip install '.[export]' ({e})") from e
+    export(checkpoint, out)
+    return out
+
+
+def sim2sim_softness(policies: dict[str, str], out, timeconsts=SIM2SIM_TIMECONSTS, log=print) -> dict:
+    """{policy label: {"floor tc=<tc> s": {"success", "final_pelvis_height_m", "final_uprightness",
+    "reached_end", "floor"}}}: each policy exported (into ``out``/exported/<label>) and rolled out once in plain
+    MuJoCo on each floor of ``timeconsts`` (friction nominal)."""
+    from standup.deploy import sim2sim as S
+    from standup.deploy.spec import load_spec
+    from standup.eval.metrics import per_world_metrics
+    from standup.sim.floor import FloorCfg
+
+    results: dict[str, dict] = {}
+    for label, checkpoint in policies.items():
+        folder = exported_policy(checkpoint, Path(out) / "exported" / label)
+        base = FloorCfg(**load_spec(folder)["task"]["floor"])
+        results[label] = {}
+        for tc in timeconsts:
+            floor = softness_floor(base, tc)
+            pw = per_world_metrics(S.rollout(S.load(folder, floor=floor), label=f"{label}+sim2sim"))
+            row = {k: float(pw[k][0]) for k in ("final_pelvis_height_m", "final_uprightness")}
+            row.update(success=bool(pw["success"][0]), reached_end=bool(pw["reached_end"][0]),
+                       floor={"solref": floor.solref, "solimp": floor.solimp, "friction": floor.friction})
+            results[label][f"floor tc={tc:g} s"] = row
+            if log:
+                log(f"[robustness] {label:24s} sim2sim tc={tc:g} s: {'stands' if row['success'] else 'fails'}, "
+                    f"pelvis {row['final_pelvis_height_m']:.3f} m, uprightness {row['final_uprightness']:.3f}")
+    return results
+
+
+def sim2sim_table(results: dict) -> str:
+    labels = list(results)
+    cells = list(next(iter(results.values()))) if results else []
+    rows = ["| sim-to-sim, plain MuJoCo (one deterministic rollout) | " + " | ".join(labels) + " |",
+            "|---|" + "---|" * len(labels)]
+    for c in cells:
+        vals = [f"{'stands' if r['success'] else 'fails'}: pelvis {r['final_pelvis_height_m']:.3f} m, "
+                f"uprightness {r['final_uprightness']:.3f}" for r in (results[lab][c] for lab in labels)]
+        rows.append(f"| {c} | " + " | ".join(vals) + " |")
+    return "\n".join(rows)
+
+
 def markdown_table(results: dict) -> str:
     labels = list(results)
     cells = list(next(iter(results.values()))) if results else []
@@ -209,11 +282,16 @@ def heatmap(results: dict, path) -> Path:
     return path
 
 
-def write_outputs(results: dict, out) -> list[Path]:
+def write_outputs(results: dict, out, sim2sim: dict | None = None) -> list[Path]:
+    """robustness.md (with the sim-to-sim table below the grid's, if given), robustness.json, sim2sim.json, the heat map."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     table = out / "robustness.md"
-    table.write_text(markdown_table(results) + "\n")
+    table.write_text(markdown_table(results) + "\n" + (f"\n{sim2sim_table(sim2sim)}\n" if sim2sim else ""))
     js = out / "robustness.json"
     js.write_text(json.dumps(copy.deepcopy(results), indent=1))
-    return [table, js, heatmap(results, out / "robustness_floor.png")]
+    written = [table, js]
+    if sim2sim:
+        written.append(out / "sim2sim.json")
+        written[-1].write_text(json.dumps(sim2sim, indent=1))
+    return written + [heatmap(results, out / "robustness_floor.png")]

@@ -97,8 +97,10 @@ def _write(values: torch.Tensor, mask: torch.Tensor, new: torch.Tensor, index=..
 def floor_params_for_timeconst(timeconst, hard=HARD_FLOOR, soft=SOFT_FLOOR, dmax: float = 0.95):
     """(dmin, width) of a floor with solref time constant ``timeconst``: linear in the time constant through
     the hard preset (0.02 s: dmin 0.9, width 1 mm) and the soft one (0.1 s: dmin 0, width 20 mm), continued
-    beyond them (0.2 s: width 43.75 mm), dmin clamped to [0, dmax), width to >= 0.1 mm. Tensors or floats."""
-    tc = torch.as_tensor(timeconst, dtype=torch.float32)
+    beyond them (0.2 s: width 43.75 mm), dmin clamped to [0, dmax), width to >= 0.1 mm. Tensors (their float
+    dtype kept) or floats (float32)."""
+    tc = torch.as_tensor(timeconst)
+    tc = tc if tc.is_floating_point() else tc.float()
     s = (tc - hard[0]) / (soft[0] - hard[0])
     dmin = (hard[1] + s * (soft[1] - hard[1])).clamp(0.0, dmax - 1e-3)
     width = (hard[2] + s * (soft[2] - hard[2])).clamp(min=1e-4)
