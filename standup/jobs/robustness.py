@@ -159,10 +159,10 @@ def evaluate(policies: dict[str, str], cells: list[Cell] | None = None, num_envs
 def softness_floor(base, timeconst: float, friction: float = NOMINAL["friction"]):
     """``base`` (a FloorCfg) with the solref time constant ``timeconst`` [s], solimp dmin and width tied to it
     as the ``floor_softness`` term ties them, and sliding friction ``friction``; the rest is ``base``'s."""
+    import torch
+
     from standup.mdp.randomization import floor_params_for_timeconst
     from standup.sim.floor import FloorCfg
-
-    import torch
 
     dmin, width = (float(x) for x in floor_params_for_timeconst(torch.tensor(float(timeconst), dtype=torch.float64)))
     solimp = list(base.solimp)
