@@ -162,6 +162,44 @@ def test_plain_mujoco_agrees_with_the_warp_env_over_the_first_0_2_s(floor, actor
     assert abs(env.qpos[0, 2].item() - sim.data.qpos[2]) < 1e-3
 
 
+def test_sim2sim_latency_is_the_env_latency_term(actor):
+    """--latency 2: plain MuJoCo delays the whole PD target as the Warp env's action_latency term does (the reset
+    pose for the first 2 steps, then q_cmd(t - 2)); without it the two runs part."""
+    from standup.deploy import sim2sim as S
+    from standup.deploy.export import actor_actions
+    from standup.envs.standup_env import StandUpEnv
+    from standup.jobs.play import build_task, checkpoint_and_config, set_reset_noise
+    from standup.managers.terms import EventTermCfg
+    from standup.sim import floor as F
+
+    _, cfg = checkpoint_and_config(str(SHIPPED))
+    task = build_task(cfg, {"floor": "hard"})
+    set_reset_noise(task, 0.0, 0.0, 1)
+    task.env.events["latency"] = EventTermCfg("action_latency", {"delay_range": [2, 2], "max_delay": 2})
+    env = StandUpEnv(task.env, num_envs=1, device="cpu")
+    env.auto_reset = False
+    export_dir = ROOT / "policies" / "exported" / "g1_soft_default"
+    sims = {k: S.load(export_dir, F.preset("hard"), latency=k) for k in (0, 2)}
+    obs_w = env.reset()["policy"]
+    obs = {k: sim.reset() for k, sim in sims.items()}
+    hold = sims[2].data.ctrl.copy()
+    ctrl_w, ctrl_m = [], []
+    for _ in range(STEPS_02S):
+        obs_w = env.step(actor_actions(actor, obs_w))[0]["policy"]
+        for k, sim in sims.items():
+            obs[k] = sim.step(sim.policy(obs[k]))
+        ctrl_w.append(env.sim.ctrl[0].numpy().copy())
+        ctrl_m.append(sims[2].data.ctrl.copy())
+    np.testing.assert_allclose(ctrl_m[0], hold)
+    np.testing.assert_allclose(ctrl_m[1], hold)
+    assert np.abs(ctrl_m[2] - hold).max() > 1e-3  # the first policy target arrives at step 3
+    assert np.abs(np.array(ctrl_w) - np.array(ctrl_m)).max() < 1e-3, np.abs(np.array(ctrl_w) - np.array(ctrl_m)).max()
+    assert np.abs(env.qpos[0].numpy() - sims[2].data.qpos).max() < 2e-3, np.abs(env.qpos[0].numpy() - sims[2].data.qpos).max()
+    assert np.abs(sims[0].data.qpos - sims[2].data.qpos).max() > 1e-2  # the delay matters
+    with pytest.raises(ValueError, match="latency must be >= 0"):
+        S.load(export_dir, F.preset("hard"), latency=-1)
+
+
 def test_g1_robust_exports_its_actor_and_runs_in_plain_mujoco(tmp_path):
     """A 1-iteration g1_robust checkpoint (proprioceptive actor, 155 inputs; privileged critic, 259): the export
     is the actor's (its normaliser, its MLP), the layout tiles 155 with the IMU/encoder blocks and their training

@@ -27,6 +27,9 @@ def parse(argv):
     p.add_argument("--solref", type=float, nargs=2, default=None, help="custom floor: timeconst dampratio")
     p.add_argument("--solimp", type=float, nargs="+", default=None, help="custom floor: dmin dmax width [mid power]")
     p.add_argument("--motion", default=None, help="another reference motion (name or .csv/.npz) than the trained one")
+    p.add_argument("--latency", type=int, default=0, metavar="K",
+                   help="the PD targets reach the motors K policy steps late (reference and residual alike, as "
+                        "the training env's action_latency term)")
     p.add_argument("--steps", type=int, default=None, help="policy steps (default: the whole episode)")
     p.add_argument("--viewer", action="store_true", help="MuJoCo's interactive viewer in real time (loops until closed)")
     p.add_argument("--out", type=Path, default=None, help="headless output folder (default: logs/sim2sim/<policy>_<floor>_<time>)")
@@ -74,12 +77,13 @@ def main(argv=None):
         raise SystemExit(f"standup-sim2sim: {policy} is a checkpoint; export it first: standup-export {policy} --out <dir>")
     try:
         spec = load_spec(policy)
-        sim = S.load(policy, floor=floor_cfg(spec, a.floor, a.solref, a.solimp), motion=a.motion)
+        sim = S.load(policy, floor=floor_cfg(spec, a.floor, a.solref, a.solimp), motion=a.motion, latency=a.latency)
     except (FileNotFoundError, ValueError, KeyError) as e:
         raise SystemExit(f"standup-sim2sim: {e}") from None
     label = f"{spec['task']['name']}@{sim.floor.name}+sim2sim"
+    late = f"latency={sim.latency} " if sim.latency else ""
     print(f"[sim2sim] {policy} task={spec['task']['name']} floor={sim.floor.name} motion={sim.motion_path.name} "
-          f"steps={a.steps or sim.max_steps} of {sim.dt * 1000:.0f} ms (plain MuJoCo {sim.model.opt.timestep * 1000:.0f} ms "
+          f"{late}steps={a.steps or sim.max_steps} of {sim.dt * 1000:.0f} ms (plain MuJoCo {sim.model.opt.timestep * 1000:.0f} ms "
           f"x {sim.frame_skip})", flush=True)
     if a.viewer:
         view(sim, a.steps)

@@ -49,7 +49,7 @@ def reference_motion(spec: dict, model: mujoco.MjModel, motion: str | None = Non
 class Sim2Sim:
     """One plain-MuJoCo world stepped like one world of StandUpEnv (deterministic, no auto-reset)."""
 
-    def __init__(self, spec: dict, floor: FloorCfg, motion: str | None = None, policy=None):
+    def __init__(self, spec: dict, floor: FloorCfg, motion: str | None = None, policy=None, latency: int = 0):
         from standup.sim.scene import RobotIndex, build_model
 
         self.spec = spec
@@ -72,6 +72,9 @@ class Sim2Sim:
         lim = spec["task"].get("termination_pelvis_height_m") or [-math.inf, math.inf]
         self.height_range = (float(lim[0]), float(lim[1]))
         self.policy = policy
+        if int(latency) < 0:
+            raise ValueError(f"latency must be >= 0 policy steps, got {latency}")
+        self.latency = int(latency)  # policy steps the whole PD target arrives late (the env's action_latency)
         self.data = mujoco.MjData(self.model)
         self.reset()
 
@@ -94,6 +97,7 @@ class Sim2Sim:
         mujoco.mj_resetData(self.model, d)
         d.qpos[:], d.qvel[:] = self.motion.qpos[0], self.motion.qvel[0]
         d.ctrl[:] = np.clip(d.qpos[7:], self.q_low, self.q_high)
+        self.pending = np.repeat(d.ctrl[None].copy(), self.latency + 1, axis=0)  # [k] = q_cmd(t - k); held pose first
         mujoco.mj_forward(self.model, d)
         self.steps, self.action, self.prev_action = 0, np.zeros(self.model.nu), np.zeros(self.model.nu)
         self._set_reference()
@@ -108,9 +112,12 @@ class Sim2Sim:
         return O.build(self.blocks, s)
 
     def step(self, action: np.ndarray) -> np.ndarray:
-        """q_cmd = clip(q_ref + scale clip(a, -1, 1), limits) -> frame_skip physics steps -> next observation."""
+        """q_cmd = clip(q_ref + scale clip(a, -1, 1), limits) -> frame_skip physics steps -> next observation.
+        With ``latency`` k the motors get q_cmd(t - k) (the reset pose before k steps), as in the env."""
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        self.data.ctrl[:] = np.clip(self.ref_qpos[7:] + self.scale * a, self.q_low, self.q_high)
+        q_cmd = np.clip(self.ref_qpos[7:] + self.scale * a, self.q_low, self.q_high)
+        self.pending = np.concatenate([q_cmd[None], self.pending[:-1]])
+        self.data.ctrl[:] = self.pending[-1]
         mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
         self.steps += 1
         self.prev_action, self.action = self.action, a
@@ -123,15 +130,16 @@ class Sim2Sim:
         return not (np.isfinite(q).all() and np.isfinite(v).all()) or not lo <= q[2] <= hi
 
 
-def load(policy_dir: str | Path, floor: FloorCfg | None = None, motion: str | None = None) -> Sim2Sim:
-    """A Sim2Sim for an exported policy folder, on its training floor unless ``floor`` is given."""
+def load(policy_dir: str | Path, floor: FloorCfg | None = None, motion: str | None = None, latency: int = 0) -> Sim2Sim:
+    """A Sim2Sim for an exported policy folder, on its training floor unless ``floor`` is given; ``latency``:
+    policy steps the PD targets arrive late."""
     from standup.deploy.onnx_policy import OnnxPolicy
 
     spec = load_spec(policy_dir)
     net = spec["network"]
     policy = OnnxPolicy(Path(spec["_dir"]) / spec["files"]["onnx"], net["input"], net["output"])
     floor = floor or FloorCfg(**spec["task"]["floor"])
-    return Sim2Sim(spec, floor, motion=motion, policy=policy)
+    return Sim2Sim(spec, floor, motion=motion, policy=policy, latency=latency)
 
 
 def rollout(sim: Sim2Sim, steps: int | None = None, label: str = "sim2sim", on_step=None):
