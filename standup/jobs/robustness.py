@@ -174,13 +174,11 @@ def softness_floor(base, timeconst: float, friction: float = NOMINAL["friction"]
 def exported_policy(checkpoint: str, out: Path) -> Path:
     """An export folder for ``checkpoint``: the folder itself if it holds a policy.json, else a fresh export
     into ``out`` (needs the ``export`` extra)."""
+    from standup.deploy.export import export
+
     path = Path(checkpoint)
     if path.is_dir() and (path / "policy.json").is_file():
         return path
-    try:
-        from standup.deploy.export import export
-    except ImportError as e:
-        raise SystemExit(f"sim-to-sim needs the export extra (onnx, onnxruntime): pip install '.[export]' ({e})") from e
     export(checkpoint, out)
     return out
 
@@ -212,30 +210,27 @@ def sim2sim_softness(policies: dict[str, str], out, timeconsts=SIM2SIM_TIMECONST
     return results
 
 
-def sim2sim_table(results: dict) -> str:
+def _table(results: dict, first: str, fmt, align: str = "---:") -> str:
+    """{policy label: {row name: result}} -> a Markdown table, one column per policy, ``fmt(result)`` in each cell."""
     labels = list(results)
     cells = list(next(iter(results.values()))) if results else []
-    rows = ["| sim-to-sim, plain MuJoCo (one deterministic rollout) | " + " | ".join(labels) + " |",
-            "|---|" + "---|" * len(labels)]
-    for c in cells:
-        vals = [f"{'stands' if r['success'] else 'fails'}: pelvis {r['final_pelvis_height_m']:.3f} m, "
-                f"uprightness {r['final_uprightness']:.3f}" for r in (results[lab][c] for lab in labels)]
-        rows.append(f"| {c} | " + " | ".join(vals) + " |")
+    rows = [f"| {first} | " + " | ".join(labels) + " |", "|---|" + f"{align}|" * len(labels)]
+    rows += [f"| {c} | " + " | ".join(fmt(results[lab][c]) for lab in labels) + " |" for c in cells]
     return "\n".join(rows)
+
+
+def sim2sim_table(results: dict) -> str:
+    return _table(results, "sim-to-sim, plain MuJoCo (one deterministic rollout)",
+                  lambda r: f"{'stands' if r['success'] else 'fails'}: pelvis {r['final_pelvis_height_m']:.3f} m, "
+                            f"uprightness {r['final_uprightness']:.3f}", align="---")
 
 
 def markdown_table(results: dict) -> str:
-    labels = list(results)
-    cells = list(next(iter(results.values()))) if results else []
-    rows = ["| cell | " + " | ".join(labels) + " |", "|---|" + "---:|" * len(labels)]
-    for c in cells:
-        vals = []
-        for lab in labels:
-            r = results[lab][c]
-            lo, hi = r["ci95"]
-            vals.append(f"{100 * r['rate']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] ({r['worlds']})")
-        rows.append(f"| {c} | " + " | ".join(vals) + " |")
-    return "\n".join(rows)
+    def rate(r):
+        lo, hi = r["ci95"]
+        return f"{100 * r['rate']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] ({r['worlds']})"
+
+    return _table(results, "cell", rate)
 
 
 def floor_grid(result: dict) -> np.ndarray:

@@ -135,10 +135,8 @@ class FiniteGuard:
         if err:
             raise err
 
-    def check(self, loss_dict: dict, action_std: torch.Tensor, rollout: RolloutFlag | None = None) -> None:
-        """After the update (``rollout``: check it here too, for a caller without a pre-update hook)."""
-        if rollout is not None:
-            self.check_rollout(rollout)
+    def check(self, loss_dict: dict, action_std: torch.Tensor) -> None:
+        """After the update: its losses and the policy std."""
         bad = [k for k, v in loss_dict.items() if v is not None and not _finite(v)]
         std_bad = ~torch.isfinite(action_std).all()
         counts = self._sum_over_ranks(torch.stack([std_bad, torch.tensor(bool(bad), device=std_bad.device)]))
