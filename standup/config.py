@@ -111,6 +111,9 @@ class AgentCfg:
     entropy_coef: float = 0.003
     value_loss_coef: float = 1.0
     max_grad_norm: float = 1.0
+    # rsl_rl's PPO update waits for the GPU 4-6 times per minibatch (loss .item()s, KL comparisons);
+    # true: standup.jobs.sync_free_ppo.SyncFreePPO, the same update with one host sync per update
+    sync_free_update: bool = False
 
 
 @dataclass

@@ -6,16 +6,20 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import torch
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def test_torchrun_two_cpu_ranks(tmp_path):
+@pytest.mark.parametrize("sync_free,port", [(False, 29533), (True, 29535)])
+def test_torchrun_two_cpu_ranks(tmp_path, sync_free, port):
+    """(sync_free: SyncFreePPO, whose ranks all-reduce the KL and each compute the same learning rate.)"""
     run = tmp_path / "ddp"
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node=2", "--master_port=29533",
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node=2", f"--master_port={port}",
            str(ROOT / "tools" / "train.py"), "device=cpu", "logger=jsonl", "agent.num_envs=3",
-           "agent.num_steps_per_env=6", "agent.max_iterations=2", "agent.save_interval=1", f"checkpoint_dir={run}"]
+           "agent.num_steps_per_env=6", "agent.max_iterations=2", "agent.save_interval=1", f"checkpoint_dir={run}",
+           f"agent.sync_free_update={str(sync_free).lower()}"]
     p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900, env=dict(os.environ, OMP_NUM_THREADS="1"))
     out = p.stdout + p.stderr
     assert p.returncode == 0, out[-4000:]

@@ -146,9 +146,11 @@ def test_episode_logger_keeps_rsl_rls_buffers_without_per_step_host_syncs():
     assert ours.ep_extras == ref.ep_extras and len(ours.ep_extras) == 7
 
 
-def test_bench_split_has_no_per_step_nan_check_host_syncs():
+@pytest.mark.parametrize("sync_free", [False, True])
+def test_bench_split_has_no_per_step_nan_check_host_syncs(sync_free):
     """tools/bench.py's training split on a toy env: rsl_rl's check_nan (72 host syncs an iteration at 24
-    steps) does not run; the RolloutFlag that replaces it runs every step with none, read by the guard."""
+    steps) does not run; the RolloutFlag that replaces it runs every step with none, read by the guard.
+    With agent.sync_free_update the PPO update row shows its one host sync an iteration."""
     import contextlib
     import importlib.util
     import io
@@ -161,7 +163,8 @@ def test_bench_split_has_no_per_step_nan_check_host_syncs():
     spec = importlib.util.spec_from_file_location("bench", ROOT / "tools" / "bench.py")
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
-    agent = AgentCfg(num_envs=4, num_steps_per_env=6, hidden_dims=[8], num_mini_batches=2)
+    agent = AgentCfg(num_envs=4, num_steps_per_env=6, hidden_dims=[8], num_mini_batches=2,
+                     sync_free_update=sync_free)
     env = ExplodingEnv(calm_steps=10**9)
     with contextlib.redirect_stdout(io.StringIO()):
         runner = StandUpRunner(env, rsl_rl_cfg(agent, logger="jsonl"), log_dir=None, device="cpu")
@@ -180,3 +183,9 @@ def test_bench_split_has_no_per_step_nan_check_host_syncs():
                     "NaN guard on losses + policy std (per iteration)"):
         assert rows[section]["calls"] == 1 and rows[section]["syncs"] == 1, section  # one copy each
     assert rows["rollout storage (alg.process_env_step)"]["calls"] == 6
+    update = rows["PPO update (alg.update)"]
+    assert update["calls"] == 1
+    if sync_free:
+        assert update["syncs"] == 1
+    else:  # 5 epochs x 2 minibatches, each >= 3 loss .item()s + a KL comparison
+        assert update["syncs"] >= 4 * 10

@@ -162,9 +162,10 @@ def timed_learn(runner, iters, device, quiet) -> float:
     return time.perf_counter() - t
 
 
-def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=100, logging=True):
+def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=100, logging=True, update="rsl_rl"):
     """End-to-end PPO (collection + update) at ``n`` worlds, g1_hard, and in the same process the raw
-    MuJoCo Warp rate of the same model and world count. Then, if ``profile`` is not "off", the same
+    MuJoCo Warp rate of the same model and world count. ``update``: "rsl_rl" (its PPO) or "sync_free"
+    (:class:`standup.jobs.sync_free_ppo.SyncFreePPO`, ``agent.sync_free_update=true``). Then, if ``profile`` is not "off", the same
     number of iterations again with section timers: returns (result dict, Profiler or None)."""
     import contextlib
     import io
@@ -176,6 +177,7 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
 
     task = tasks.make_task("g1_hard")
     task.env.motion = motion
+    task.agent.sync_free_update = {"rsl_rl": False, "sync_free": True}[update]
     fs = task.env.sim.frame_skip
     env = StandUpEnv(task.env, num_envs=n, device=device, log_interval=task.agent.num_steps_per_env)
     raw, _, _ = bench_raw(env.mj_model, n, raw_steps, device, frame_skip=fs)
@@ -188,7 +190,7 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
         runner.learn(1)  # warm-up
     dt = timed_learn(runner, iters, env.device, quiet)
     steps = n * task.agent.num_steps_per_env * iters
-    out = {"worlds": n, "iters": iters, "frame_skip": fs, "steps_per_s": steps / dt, "raw": raw,
+    out = {"update": update, "worlds": n, "iters": iters, "frame_skip": fs, "steps_per_s": steps / dt, "raw": raw,
            "iter_ms": 1e3 * dt / iters, "logging": logging}
     prof = None
     if profile != "off":
@@ -216,7 +218,8 @@ def profile_report(r, prof) -> str:
                    "overlap, so the profiled iteration is slower than the unprofiled one",
            "events": "CUDA events at every boundary (no added syncs): 'ms' = CPU wall time of the section, "
                      "'GPU ms' = GPU-timeline time between its boundaries (idle gaps included)"}[r["profile_mode"]]
-    return (f"### Where a training iteration goes: g1_hard, {r['worlds']} worlds, {r['iters']} iterations\n\n"
+    return (f"### Where a training iteration goes: g1_hard, {r['worlds']} worlds, {r['iters']} iterations, "
+            f"{r['update']} PPO update\n\n"
             f"Exclusive time per section (nested sections are subtracted from the one around them), timed by {how}. "
             f"Unprofiled iteration {r['iter_ms']:.1f} ms, profiled {r['profiled_iter_ms']:.1f} ms; logging: "
             f"{'rsl_rl logger with a null writer (as in training)' if r['logging'] else 'off (log_dir=None)'}. "
@@ -291,6 +294,9 @@ def main(argv=None):
     p.add_argument("--train-iters", type=int, default=3)
     p.add_argument("--profile", choices=["auto", "sync", "events", "off"], default="auto",
                    help="time the training iteration's sections (auto: sync on CUDA, wall clock on CPU)")
+    p.add_argument("--update", nargs="+", choices=["rsl_rl", "sync_free"], default=["rsl_rl"],
+                   help="PPO update(s) to train with, one after the other in this process: rsl_rl's, or "
+                        "SyncFreePPO's (agent.sync_free_update=true: one host sync per update)")
     p.add_argument("--no-train-logging", action="store_true",
                    help="train with log_dir=None (rsl_rl's logger idle) instead of a null writer as in training")
     p.add_argument("--kernel-cache", action="store_true",
@@ -319,10 +325,8 @@ def main(argv=None):
             rows.append((fl, n, raw, env_rate, env_rate * 8 / raw, c_mean, c_max, mem, cpu))
             del env
             print(f"  {fl} {n}: raw {raw:,.0f} phys/s, env {env_rate:,.0f} policy/s", flush=True)
-    train = prof = None
-    if a.train_iters > 0:
-        train, prof = bench_train(a.train_worlds, a.train_iters, a.device, a.motion, a.profile, a.steps,
-                                  logging=not a.no_train_logging)
+    trains = [bench_train(a.train_worlds, a.train_iters, a.device, a.motion, a.profile, a.steps,
+                          logging=not a.no_train_logging, update=u) for u in a.update] if a.train_iters > 0 else []
     dev_name = torch.cuda.get_device_name() if torch.cuda.is_available() and a.device != "cpu" else "cpu"
 
     print(f"\n## standup benchmark on {dev_name} (frame skip 8, lying G1 + 0.1 rad joint noise)\n")
@@ -331,9 +335,9 @@ def main(argv=None):
         print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
         for fl, n, raw, env_rate, ratio, cm, cx, mem, cpu in rows:
             print(f"| {fl} | {n} | {raw:,.0f} | {env_rate:,.0f} | {env_rate * 8:,.0f} | {ratio:.2f} | {cm:.1f} / {cx} | {mem:.1f} | {cpu:,.0f} |")
-    if train is not None:
-        print(f"\nEnd-to-end PPO (collection + update), g1_hard, {a.train_worlds} worlds: {train['steps_per_s']:,.0f} "
-              f"policy steps/s ({train['iter_ms']:.1f} ms / iteration)")
+    for train, prof in trains:
+        print(f"\nEnd-to-end PPO (collection + {train['update']} update), g1_hard, {a.train_worlds} worlds: "
+              f"{train['steps_per_s']:,.0f} policy steps/s ({train['iter_ms']:.1f} ms / iteration)")
         print(ratio_line(train))
         if prof is not None:
             print()

@@ -48,7 +48,8 @@ def rsl_rl_cfg(agent: AgentCfg, logger: str = "tensorboard", wandb_project: str 
         "actor": actor,
         "critic": dict(model),
         "algorithm": {
-            "class_name": "rsl_rl.algorithms.PPO",
+            "class_name": ("standup.jobs.sync_free_ppo:SyncFreePPO" if agent.sync_free_update
+                           else "rsl_rl.algorithms.PPO"),
             "num_learning_epochs": agent.num_learning_epochs,
             "num_mini_batches": agent.num_mini_batches,
             "clip_param": agent.clip_param,
