@@ -325,17 +325,16 @@ def main(argv=None):
             rows.append((fl, n, raw, env_rate, env_rate * 8 / raw, c_mean, c_max, mem, cpu))
             del env
             print(f"  {fl} {n}: raw {raw:,.0f} phys/s, env {env_rate:,.0f} policy/s", flush=True)
-    trains = [bench_train(a.train_worlds, a.train_iters, a.device, a.motion, a.profile, a.steps,
-                          logging=not a.no_train_logging, update=u) for u in a.update] if a.train_iters > 0 else []
     dev_name = torch.cuda.get_device_name() if torch.cuda.is_available() and a.device != "cpu" else "cpu"
-
-    print(f"\n## standup benchmark on {dev_name} (frame skip 8, lying G1 + 0.1 rad joint noise)\n")
+    print(f"\n## standup benchmark on {dev_name} (frame skip 8, lying G1 + 0.1 rad joint noise)\n", flush=True)
     if rows:
         print("| floor | worlds | raw MuJoCo Warp [phys steps/s] | env [policy steps/s] | env [phys steps/s] | env / raw | contacts mean / max | GPU mem in use [GiB] (cumulative) | CPU MuJoCo 1 thread [steps/s] |")
         print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
         for fl, n, raw, env_rate, ratio, cm, cx, mem, cpu in rows:
             print(f"| {fl} | {n} | {raw:,.0f} | {env_rate:,.0f} | {env_rate * 8:,.0f} | {ratio:.2f} | {cm:.1f} / {cx} | {mem:.1f} | {cpu:,.0f} |")
-    for train, prof in trains:
+    for update in a.update if a.train_iters > 0 else []:  # each variant printed when measured (time-limited runs)
+        train, prof = bench_train(a.train_worlds, a.train_iters, a.device, a.motion, a.profile, a.steps,
+                                  logging=not a.no_train_logging, update=update)
         print(f"\nEnd-to-end PPO (collection + {train['update']} update), g1_hard, {a.train_worlds} worlds: "
               f"{train['steps_per_s']:,.0f} policy steps/s ({train['iter_ms']:.1f} ms / iteration)")
         print(ratio_line(train))
@@ -344,6 +343,7 @@ def main(argv=None):
             print(profile_report(train, prof))
             if prof.missing:
                 print(f"\n(not found, not timed: {', '.join(prof.missing)})")
+        sys.stdout.flush()
     if a.kernel_cache:
         print()
         print(kernel_cache_report(a.train_worlds, a.device))
