@@ -165,8 +165,9 @@ def timed_learn(runner, iters, device, quiet) -> float:
 def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=100, logging=True, update="rsl_rl"):
     """End-to-end PPO (collection + update) at ``n`` worlds, g1_hard, and in the same process the raw
     MuJoCo Warp rate of the same model and world count. ``update``: "rsl_rl" (its PPO) or "sync_free"
-    (:class:`standup.jobs.sync_free_ppo.SyncFreePPO`, ``agent.sync_free_update=true``). Then, if ``profile`` is not "off", the same
-    number of iterations again with section timers: returns (result dict, Profiler or None)."""
+    (:class:`standup.jobs.sync_free_ppo.SyncFreePPO`, ``agent.sync_free_update=true``). Then, if ``profile``
+    is not "off", the same number of iterations again with section timers: returns (result dict, Profiler
+    or None)."""
     import contextlib
     import io
 
