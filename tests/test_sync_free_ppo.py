@@ -144,10 +144,6 @@ def test_checkpoints_resume_across_classes():
 
 
 def test_refuses_what_it_does_not_implement():
-    with pytest.raises(ValueError, match="fused Adam.*sgd"):
-        make_alg(True, seed=0).__class__(*_models(), optimizer="sgd")
-
-
-def _models():
     alg = make_alg(False)
-    return alg.actor, alg.critic, alg.storage
+    with pytest.raises(ValueError, match="fused Adam.*sgd"):
+        SyncFreePPO(alg.actor, alg.critic, alg.storage, optimizer="sgd")
