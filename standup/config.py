@@ -114,6 +114,9 @@ class AgentCfg:
     # rsl_rl's PPO update waits for the GPU 4-6 times per minibatch (loss .item()s, KL comparisons);
     # true: standup.jobs.sync_free_ppo.SyncFreePPO, the same update with one host sync per update
     sync_free_update: bool = False
+    # torch.compile of actor and critic (rsl_rl's torch_compile_mode): null (off), "default" or
+    # "max-autotune-no-cudagraphs"; the CUDA-graph modes clash with rsl_rl's forward pattern and are refused
+    torch_compile_mode: str | None = None
 
 
 @dataclass

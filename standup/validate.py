@@ -14,6 +14,10 @@ from numbers import Real
 MIN_NCONMAX = 32
 MIN_NJMAX = 4 * MIN_NCONMAX  # a pyramidal condim-3 contact takes 4 constraint rows
 
+# rsl_rl.utils.compile_model's modes: the CUDA-graph ones ("reduce-overhead", "max-autotune") replay into one
+# output buffer, which the algorithm's several forwards per minibatch overwrite; rsl_rl refuses them late
+COMPILE_MODES = (None, "default", "max-autotune-no-cudagraphs")
+
 
 def did_you_mean(name: str, choices, cutoff: float = 0.6) -> str:
     """' Did you mean 'x'?' for the choice nearest ``name`` (difflib), or '' if none is close: the hint every
@@ -89,6 +93,14 @@ def validate_agent(agent, prefix: str = "agent") -> None:
     for name in ("learning_rate", "gamma", "lam", "clip_param", "entropy_coef", "value_loss_coef", "max_grad_norm",
                  "desired_kl", "init_noise_std"):
         check_finite(getattr(agent, name), f"{prefix}.{name}")
+    if agent.schedule not in ("adaptive", "fixed"):
+        raise ConfigValueError(f"{prefix}.schedule = {agent.schedule!r}: must be 'adaptive' (KL-adaptive learning "
+                               f"rate) or 'fixed'.{did_you_mean(str(agent.schedule), ('adaptive', 'fixed'))}")
+    mode = getattr(agent, "torch_compile_mode", None)
+    if mode not in COMPILE_MODES:
+        raise ConfigValueError(f"{prefix}.torch_compile_mode = {mode!r}: must be null (off), 'default' or "
+                               "'max-autotune-no-cudagraphs' (the CUDA-graph modes clash with rsl_rl's several "
+                               "forwards per minibatch)." + did_you_mean(str(mode), COMPILE_MODES[1:]))
 
 
 def validate(task) -> None:

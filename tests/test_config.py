@@ -79,6 +79,9 @@ def test_bad_names_fail_clearly():
     ("agent.save_interval=0", "agent.save_interval"),
     ("agent.num_steps_per_env=0", "agent.num_steps_per_env"),
     ("agent.num_mini_batches=49", "agent.num_mini_batches"),  # 2 worlds x 24 steps = 48 samples
+    ("agent.schedule=adaptiv", "agent.schedule"),
+    ("agent.torch_compile_mode=reduce-overhead", "agent.torch_compile_mode"),  # CUDA graphs: refused
+    ("agent.torch_compile_mode=defualt", "agent.torch_compile_mode"),
 ])
 def test_bad_numbers_are_refused_with_their_key(override, key):
     from standup.validate import ConfigValueError, validate

@@ -147,3 +147,20 @@ def test_refuses_what_it_does_not_implement():
     alg = make_alg(False)
     with pytest.raises(ValueError, match="fused Adam.*sgd"):
         SyncFreePPO(alg.actor, alg.critic, alg.storage, optimizer="sgd")
+
+
+@pytest.mark.parametrize("sync_free", [False, True])
+def test_compiled_models_update_like_eager_and_save_plain_weights(sync_free):
+    """agent.torch_compile_mode reaches rsl_rl: actor and critic are torch.compile'd, an update moves the weights
+    as the eager one does (to float rounding), and the checkpoint holds the plain modules' keys."""
+    ref = make_alg(sync_free)
+    new = make_alg(sync_free, torch_compile_mode="default")
+    assert isinstance(new.actor, torch._dynamo.eval_frame.OptimizedModule)
+    assert not isinstance(ref.actor, torch._dynamo.eval_frame.OptimizedModule)
+    p0 = params(ref).clone()
+    paired_updates(ref, new, n_updates=1)
+    assert not torch.allclose(params(ref), p0)
+    torch.testing.assert_close(params(new), params(ref), rtol=1e-4, atol=1e-5)
+    saved = new.save()
+    assert saved["actor_state_dict"].keys() == ref.save()["actor_state_dict"].keys()
+    assert not any("_orig_mod" in k for k in saved["actor_state_dict"])

@@ -162,12 +162,14 @@ def timed_learn(runner, iters, device, quiet) -> float:
     return time.perf_counter() - t
 
 
-def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=100, logging=True, update="rsl_rl"):
+def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=100, logging=True, update="rsl_rl",
+                compile_mode=None):
     """End-to-end PPO (collection + update) at ``n`` worlds, g1_hard, and in the same process the raw
     MuJoCo Warp rate of the same model and world count. ``update``: "rsl_rl" (its PPO) or "sync_free"
-    (:class:`standup.jobs.sync_free_ppo.SyncFreePPO`, ``agent.sync_free_update=true``). Then, if ``profile``
-    is not "off", the same number of iterations again with section timers: returns (result dict, Profiler
-    or None)."""
+    (:class:`standup.jobs.sync_free_ppo.SyncFreePPO`, ``agent.sync_free_update=true``); ``compile_mode``:
+    ``agent.torch_compile_mode`` (None: eager). The first, untimed iteration's wall time is returned as
+    ``warmup_s`` (it holds torch.compile's compilation). Then, if ``profile`` is not "off", the same number of
+    iterations again with section timers: returns (result dict, Profiler or None)."""
     import contextlib
     import io
 
@@ -179,6 +181,7 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
     task = tasks.make_task("g1_hard")
     task.env.motion = motion
     task.agent.sync_free_update = {"rsl_rl": False, "sync_free": True}[update]
+    task.agent.torch_compile_mode = compile_mode
     fs = task.env.sim.frame_skip
     env = StandUpEnv(task.env, num_envs=n, device=device, log_interval=task.agent.num_steps_per_env)
     raw, _, _ = bench_raw(env.mj_model, n, raw_steps, device, frame_skip=fs)
@@ -188,10 +191,13 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
         runner = StandUpRunner(env, cfg, log_dir=None, device=str(env.device))
         if logging:
             production_logging(runner)
-        runner.learn(1)  # warm-up
+        t0 = time.perf_counter()
+        runner.learn(1)  # warm-up (torch.compile compiles here)
+        sync(env.device)
+        warmup = time.perf_counter() - t0
     dt = timed_learn(runner, iters, env.device, quiet)
     steps = n * task.agent.num_steps_per_env * iters
-    out = {"update": update, "worlds": n, "iters": iters, "frame_skip": fs, "steps_per_s": steps / dt, "raw": raw,
+    out = {"update": update, "compile": compile_mode, "warmup_s": warmup, "worlds": n, "iters": iters, "frame_skip": fs, "steps_per_s": steps / dt, "raw": raw,
            "iter_ms": 1e3 * dt / iters, "logging": logging}
     prof = None
     if profile != "off":
@@ -204,6 +210,11 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
             prof.restore()
         out.update(profiled_iter_ms=1e3 * pdt / iters, profile_mode=prof.mode)
     return out, prof
+
+
+def variant(r) -> str:
+    """'rsl_rl PPO update' / 'sync_free PPO update, torch.compile default'."""
+    return f"{r['update']} PPO update" + (f", torch.compile {r['compile']}" if r.get("compile") else "")
 
 
 def ratio_line(r) -> str:
@@ -220,7 +231,7 @@ def profile_report(r, prof) -> str:
            "events": "CUDA events at every boundary (no added syncs): 'ms' = CPU wall time of the section, "
                      "'GPU ms' = GPU-timeline time between its boundaries (idle gaps included)"}[r["profile_mode"]]
     return (f"### Where a training iteration goes: g1_hard, {r['worlds']} worlds, {r['iters']} iterations, "
-            f"{r['update']} PPO update\n\n"
+            f"{variant(r)}\n\n"
             f"Exclusive time per section (nested sections are subtracted from the one around them), timed by {how}. "
             f"Unprofiled iteration {r['iter_ms']:.1f} ms, profiled {r['profiled_iter_ms']:.1f} ms; logging: "
             f"{'rsl_rl logger with a null writer (as in training)' if r['logging'] else 'off (log_dir=None)'}. "
@@ -298,6 +309,8 @@ def main(argv=None):
     p.add_argument("--update", nargs="+", choices=["rsl_rl", "sync_free"], default=["rsl_rl"],
                    help="PPO update(s) to train with, one after the other in this process: rsl_rl's, or "
                         "SyncFreePPO's (agent.sync_free_update=true: one host sync per update)")
+    p.add_argument("--compile", nargs="+", choices=["off", "default", "max-autotune-no-cudagraphs"], default=["off"],
+                   help="agent.torch_compile_mode(s) of actor and critic, each trained with every --update")
     p.add_argument("--no-train-logging", action="store_true",
                    help="train with log_dir=None (rsl_rl's logger idle) instead of a null writer as in training")
     p.add_argument("--kernel-cache", action="store_true",
@@ -333,11 +346,13 @@ def main(argv=None):
         print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
         for fl, n, raw, env_rate, ratio, cm, cx, mem, cpu in rows:
             print(f"| {fl} | {n} | {raw:,.0f} | {env_rate:,.0f} | {env_rate * 8:,.0f} | {ratio:.2f} | {cm:.1f} / {cx} | {mem:.1f} | {cpu:,.0f} |")
-    for update in a.update if a.train_iters > 0 else []:  # each variant printed when measured (time-limited runs)
+    variants = [(u, None if c == "off" else c) for c in a.compile for u in a.update] if a.train_iters > 0 else []
+    for update, compile_mode in variants:  # each variant printed when measured (time-limited runs)
         train, prof = bench_train(a.train_worlds, a.train_iters, a.device, a.motion, a.profile, a.steps,
-                                  logging=not a.no_train_logging, update=update)
-        print(f"\nEnd-to-end PPO (collection + {train['update']} update), g1_hard, {a.train_worlds} worlds: "
-              f"{train['steps_per_s']:,.0f} policy steps/s ({train['iter_ms']:.1f} ms / iteration)")
+                                  logging=not a.no_train_logging, update=update, compile_mode=compile_mode)
+        print(f"\nEnd-to-end PPO (collection + {variant(train)}), g1_hard, {a.train_worlds} worlds: "
+              f"{train['steps_per_s']:,.0f} policy steps/s ({train['iter_ms']:.1f} ms / iteration; first "
+              f"iteration {train['warmup_s']:.1f} s)")
         print(ratio_line(train))
         if prof is not None:
             print()

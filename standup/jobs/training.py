@@ -44,6 +44,7 @@ def rsl_rl_cfg(agent: AgentCfg, logger: str = "tensorboard", wandb_project: str 
         "obs_groups": obs_groups(env_groups),
         "logger": log,
         "run_name": run_name,
+        "torch_compile_mode": agent.torch_compile_mode,
         "check_for_nan": False,  # rsl_rl's per-step check (3 host syncs a step); StandUpRunner checks once an iteration
         "actor": actor,
         "critic": dict(model),
