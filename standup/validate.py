@@ -96,7 +96,7 @@ def validate_agent(agent, prefix: str = "agent") -> None:
     if agent.schedule not in ("adaptive", "fixed"):
         raise ConfigValueError(f"{prefix}.schedule = {agent.schedule!r}: must be 'adaptive' (KL-adaptive learning "
                                f"rate) or 'fixed'.{did_you_mean(str(agent.schedule), ('adaptive', 'fixed'))}")
-    mode = getattr(agent, "torch_compile_mode", None)
+    mode = agent.torch_compile_mode
     if mode not in COMPILE_MODES:
         raise ConfigValueError(f"{prefix}.torch_compile_mode = {mode!r}: must be null (off), 'default' or "
                                "'max-autotune-no-cudagraphs' (the CUDA-graph modes clash with rsl_rl's several "

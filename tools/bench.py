@@ -27,6 +27,7 @@ import torch  # noqa: E402
 
 from standup.sim import floor, scene  # noqa: E402
 from standup.sim.warp_sim import WarpSim  # noqa: E402
+from standup.validate import COMPILE_MODES  # noqa: E402
 
 
 def lying_states(m, n, noise=0.1, seed=0):
@@ -197,8 +198,8 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
         warmup = time.perf_counter() - t0
     dt = timed_learn(runner, iters, env.device, quiet)
     steps = n * task.agent.num_steps_per_env * iters
-    out = {"update": update, "compile": compile_mode, "warmup_s": warmup, "worlds": n, "iters": iters, "frame_skip": fs, "steps_per_s": steps / dt, "raw": raw,
-           "iter_ms": 1e3 * dt / iters, "logging": logging}
+    out = {"update": update, "compile": compile_mode, "warmup_s": warmup, "worlds": n, "iters": iters,
+           "frame_skip": fs, "steps_per_s": steps / dt, "raw": raw, "iter_ms": 1e3 * dt / iters, "logging": logging}
     prof = None
     if profile != "off":
         mode = ("sync" if str(env.device).startswith("cuda") else "wall") if profile == "auto" else profile
@@ -309,7 +310,7 @@ def main(argv=None):
     p.add_argument("--update", nargs="+", choices=["rsl_rl", "sync_free"], default=["rsl_rl"],
                    help="PPO update(s) to train with, one after the other in this process: rsl_rl's, or "
                         "SyncFreePPO's (agent.sync_free_update=true: one host sync per update)")
-    p.add_argument("--compile", nargs="+", choices=["off", "default", "max-autotune-no-cudagraphs"], default=["off"],
+    p.add_argument("--compile", nargs="+", choices=["off", *COMPILE_MODES[1:]], default=["off"],
                    help="agent.torch_compile_mode(s) of actor and critic, each trained with every --update")
     p.add_argument("--no-train-logging", action="store_true",
                    help="train with log_dir=None (rsl_rl's logger idle) instead of a null writer as in training")
