@@ -17,6 +17,7 @@ MIN_NJMAX = 4 * MIN_NCONMAX  # a pyramidal condim-3 contact takes 4 constraint r
 # rsl_rl.utils.compile_model's modes: the CUDA-graph ones ("reduce-overhead", "max-autotune") replay into one
 # output buffer, which the algorithm's several forwards per minibatch overwrite; rsl_rl refuses them late
 COMPILE_MODES = (None, "default", "max-autotune-no-cudagraphs")
+SCHEDULES = ("adaptive", "fixed")  # rsl_rl's KL-adaptive learning rate, or a fixed one
 
 
 def did_you_mean(name: str, choices, cutoff: float = 0.6) -> str:
@@ -93,14 +94,14 @@ def validate_agent(agent, prefix: str = "agent") -> None:
     for name in ("learning_rate", "gamma", "lam", "clip_param", "entropy_coef", "value_loss_coef", "max_grad_norm",
                  "desired_kl", "init_noise_std"):
         check_finite(getattr(agent, name), f"{prefix}.{name}")
-    if agent.schedule not in ("adaptive", "fixed"):
-        raise ConfigValueError(f"{prefix}.schedule = {agent.schedule!r}: must be 'adaptive' (KL-adaptive learning "
-                               f"rate) or 'fixed'.{did_you_mean(str(agent.schedule), ('adaptive', 'fixed'))}")
+    if agent.schedule not in SCHEDULES:
+        raise ConfigValueError(f"{prefix}.schedule = {agent.schedule!r}: must be one of {SCHEDULES}."
+                               + did_you_mean(str(agent.schedule), SCHEDULES))
     mode = agent.torch_compile_mode
     if mode not in COMPILE_MODES:
-        raise ConfigValueError(f"{prefix}.torch_compile_mode = {mode!r}: must be null (off), 'default' or "
-                               "'max-autotune-no-cudagraphs' (the CUDA-graph modes clash with rsl_rl's several "
-                               "forwards per minibatch)." + did_you_mean(str(mode), COMPILE_MODES[1:]))
+        raise ConfigValueError(f"{prefix}.torch_compile_mode = {mode!r}: must be null (off) or one of "
+                               f"{COMPILE_MODES[1:]} (the CUDA-graph modes clash with rsl_rl's several forwards per "
+                               "minibatch)." + did_you_mean(str(mode), COMPILE_MODES[1:]))
 
 
 def validate(task) -> None:
