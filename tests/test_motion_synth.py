@@ -124,7 +124,13 @@ def test_generator_is_deterministic(case, tmp_path, model):
     h1, t1 = read_table(case[1])
     h2, t2 = read_table(out)
     assert h1 == h2 and t1.shape == t2.shape
-    np.testing.assert_allclose(t2, t1, atol=1e-4)  # cm / deg
+    # the root's Euler angles are equal modulo 360 deg: at a half turn the last bit of the rotation decides
+    # between +180 and -180 (seen on another CPU's libm for roll_standup), so compare their wrapped difference
+    rot = np.array(["rotate" in name for name in h1])
+    assert rot.sum() == 3
+    diff = t2 - t1
+    diff[:, rot] = (diff[:, rot] + 180.0) % 360.0 - 180.0
+    np.testing.assert_allclose(diff, 0.0, atol=1e-4)  # cm / deg
 
 
 def test_loader_reads_synth_without_correction(generated, shipped):
