@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from standup.motion import load_motion
-from standup.motion.bones import default_model, joint_column
+from standup.motion.bones import ROOT_ROT_COLS, default_model, joint_column
 from standup.motion.authoring.checks import kinematic_report, pd_tracking, self_penetration
 from standup.motion.authoring.keyposes import Ctx, expand_joints, foot_poses, gauss_newton, leg_ik, smootherstep, solve_keyposes
 from standup.motion.authoring.synth import SHIPPED, load_config, make_motion_file, synthesize
@@ -126,7 +126,7 @@ def test_generator_is_deterministic(case, tmp_path, model):
     assert h1 == h2 and t1.shape == t2.shape
     # the root's Euler angles are equal modulo 360 deg: at a half turn the last bit of the rotation decides
     # between +180 and -180 (seen on another CPU's libm for roll_standup), so compare their wrapped difference
-    rot = np.array(["rotate" in name for name in h1])
+    rot = np.isin(h1, ROOT_ROT_COLS)
     assert rot.sum() == 3
     diff = t2 - t1
     diff[:, rot] = (diff[:, rot] + 180.0) % 360.0 - 180.0
