@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from standup.motion import Motion, MotionFormatError, load_motion, read_bones_csv, shipped_motions
-from standup.motion.bones import euler_xyz_to_quat
+from standup.motion.bones import euler_xyz_to_quat, write_bones_csv
+from standup.motion.motion import MIN_FRAMES
 from standup.motion.kinematics import finite_difference_qvel, floor_clearance, quat_mul, quat_to_euler_xyz
 from standup.paths import ROOT, SHARED_REFERENCE
 from standup.sim.scene import RobotIndex
@@ -119,6 +120,22 @@ def test_euler_matches_mujoco_extrinsic():
         assert min(np.abs(q - other).max(), np.abs(q + other).max()) > 1e-6  # intrinsic is a different rotation
         back = euler_xyz_to_quat(quat_to_euler_xyz(q))
         assert min(np.abs(back - q).max(), np.abs(back + q).max()) < 1e-9
+
+
+def test_writer_puts_a_half_turn_at_plus_180(tmp_path, model):
+    # (0, 1, 0, 0) and (-0, 1, -0, 0) are the same half turn about x; the sign of the zero picks +180 or -180
+    # in atan2, so the writer folds the root angles into (-180, 180]; the rotation read back is the same
+    assert np.degrees(quat_to_euler_xyz(np.array([-0.0, 1.0, -0.0, 0.0])))[0] == -180.0
+    q = np.tile(model.qpos0, (MIN_FRAMES, 1))
+    q[:, 2] = 0.1
+    q[0::2, 3:7] = [0.0, 1.0, 0.0, 0.0]
+    q[1::2, 3:7] = [-0.0, 1.0, -0.0, 0.0]
+    path = write_bones_csv(tmp_path / "half_turn.csv", q, RobotIndex.from_model(model).joint_names)
+    header, rows = read_rows(path)
+    rx = np.array([float(r[header.index("root_rotateX")]) for r in rows])
+    np.testing.assert_array_equal(rx, 180.0)
+    back = read_bones_csv(path, model, align=False, height="none", check_unit_heuristics=False)[0]
+    np.testing.assert_allclose(np.abs(np.sum(back.qpos[:, 3:7] * q[:, 3:7], axis=1)), 1.0, atol=1e-12)
 
 
 def test_finite_difference_against_sinusoid(model):

@@ -37,6 +37,7 @@ FRAME_COL = "Frame"
 TIME_COLS = ("Time", "time", "timestamp")
 ROOT_POS_COLS = ("root_translateX", "root_translateY", "root_translateZ")
 ROOT_ROT_COLS = ("root_rotateX", "root_rotateY", "root_rotateZ")
+CSV_DECIMALS = 6  # digits after the point that write_bones_csv writes (cm, deg)
 HEIGHT_MODES = ("ground", "body", "balanced", "lift", "constant", "none")
 MAX_START_CLEARANCE = 0.01  # [m] frame-0 clearance that "ground" keeps (so frame 0 stays on the keyframe)
 
@@ -292,15 +293,22 @@ def load_bones_csv(path: str | Path, model: mujoco.MjModel | None = None, **kwar
 
 
 def write_bones_csv(path: str | Path, qpos: np.ndarray, joint_names, root_pos_scale: float = ROOT_POS_SCALE) -> Path:
-    """Write (T, 36) qpos [m, quat, rad] in the BONES-SEED layout (cm, deg, extrinsic XYZ Euler, MJCF order)."""
+    """Write (T, 36) qpos [m, quat, rad] in the BONES-SEED layout (cm, deg, extrinsic XYZ Euler, MJCF order).
+
+    The root's Euler angles are written in (-180, 180] at the file's precision: a rotation of exactly a half
+    turn would otherwise come out as +180 or -180 by the sign of a zero (which differs between CPUs' libm),
+    flipping from frame to frame. Near pitch +-90 deg the other two angles still jump by 180 deg together
+    (the gimbal lock of any Euler convention); the rotation itself is continuous.
+    """
     path = Path(path)
     qpos = np.asarray(qpos, dtype=np.float64)
     cols = [FRAME_COL, *ROOT_POS_COLS, *ROOT_ROT_COLS, *(joint_column(j) for j in joint_names)]
-    table = np.concatenate([qpos[:, :3] / root_pos_scale, np.degrees(quat_to_euler_xyz(qpos[:, 3:7])),
-                            np.degrees(qpos[:, 7:])], axis=1)
+    rot = np.round(np.degrees(quat_to_euler_xyz(qpos[:, 3:7])), CSV_DECIMALS)
+    rot[rot <= -180.0] += 360.0
+    table = np.concatenate([qpos[:, :3] / root_pos_scale, rot, np.degrees(qpos[:, 7:])], axis=1)
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="") as f:
         f.write(",".join(cols) + "\n")
         for i, row in enumerate(table):
-            f.write(f"{i}," + ",".join(f"{v:.6f}" for v in row) + "\n")
+            f.write(f"{i}," + ",".join(f"{v:.{CSV_DECIMALS}f}" for v in row) + "\n")
     return path
