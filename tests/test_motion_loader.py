@@ -16,7 +16,6 @@ import pytest
 
 from standup.motion import Motion, MotionFormatError, load_motion, read_bones_csv, shipped_motions
 from standup.motion.bones import euler_xyz_to_quat, write_bones_csv
-from standup.motion.motion import MIN_FRAMES
 from standup.motion.kinematics import finite_difference_qvel, floor_clearance, quat_mul, quat_to_euler_xyz
 from standup.paths import ROOT, SHARED_REFERENCE
 from standup.sim.scene import RobotIndex
@@ -123,13 +122,14 @@ def test_euler_matches_mujoco_extrinsic():
 
 
 def test_writer_puts_a_half_turn_at_plus_180(tmp_path, model):
-    # (0, 1, 0, 0) and (-0, 1, -0, 0) are the same half turn about x; the sign of the zero picks +180 or -180
-    # in atan2, so the writer folds the root angles into (-180, 180]; the rotation read back is the same
-    assert np.degrees(quat_to_euler_xyz(np.array([-0.0, 1.0, -0.0, 0.0])))[0] == -180.0
-    q = np.tile(model.qpos0, (MIN_FRAMES, 1))
+    # (+-0, +-1, +-0, +-0) are all the same half turn about x; the signs of the zeros pick +180 or -180 in
+    # atan2 (here (-0, 1, -0, 0) gives -180), so the writer folds the root angles into (-180, 180]
+    half_turns = np.array([[w, x, y, z] for w in (0.0, -0.0) for x in (1.0, -1.0) for y in (0.0, -0.0)
+                           for z in (0.0, -0.0)])
+    assert set(np.abs(np.degrees(quat_to_euler_xyz(half_turns))[:, 0])) == {180.0}
+    q = np.tile(model.qpos0, (len(half_turns), 1))
     q[:, 2] = 0.1
-    q[0::2, 3:7] = [0.0, 1.0, 0.0, 0.0]
-    q[1::2, 3:7] = [-0.0, 1.0, -0.0, 0.0]
+    q[:, 3:7] = half_turns
     path = write_bones_csv(tmp_path / "half_turn.csv", q, RobotIndex.from_model(model).joint_names)
     header, rows = read_rows(path)
     rx = np.array([float(r[header.index("root_rotateX")]) for r in rows])
