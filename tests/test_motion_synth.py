@@ -124,8 +124,8 @@ def test_generator_is_deterministic(case, tmp_path, model):
     h1, t1 = read_table(case[1])
     h2, t2 = read_table(out)
     assert h1 == h2 and t1.shape == t2.shape
-    # the root's Euler angles are equal modulo 360 deg: at a half turn the last bit of the rotation decides
-    # between +180 and -180 (seen on another CPU's libm for roll_standup), so compare their wrapped difference
+    # the root's Euler angles are equal modulo 360 deg: write_bones_csv folds an exact half turn to +180, but
+    # within a rounding step of +-180 another CPU's libm may still land on the other side, so compare wrapped
     rot = np.isin(h1, ROOT_ROT_COLS)
     assert rot.sum() == 3
     diff = t2 - t1
