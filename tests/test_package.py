@@ -71,6 +71,8 @@ def test_every_import_is_declared():
 
 
 def test_package_data_covers_what_the_tools_read():
+    from standup.jobs.train import SHIPPED_HARD
+
     st = PYPROJECT["tool"]["setuptools"]
     dirs, data = st["package-dir"], st["package-data"]
     assert "tasks" not in st["packages"] and dirs["standup.tasks"] == "tasks"
@@ -88,7 +90,8 @@ def test_package_data_covers_what_the_tools_read():
               "motions/default_standup.csv", "motions/roll_standup.csv", "policies/g1_soft_default.pt",
               "policies/g1_soft_default.yaml", "policies/g1_hard_default.pt", "policies/g1_hard_default.yaml",
               *[f"policies/exported/{n}/policy.{e}" for n in ("g1_soft_default", "g1_hard_default")
-                for e in ("onnx", "pt", "json")]]
+                for e in ("onnx", "pt", "json")],
+              f"policies/{SHIPPED_HARD}", f"policies/{Path(SHIPPED_HARD).with_suffix('.yaml')}"]  # init_checkpoint=auto
     for rel in needed:
         assert (ROOT / rel).is_file() and shipped(rel), rel
     assert not shipped("policies/bones_bal_rsi_g1_soft.pt") and not shipped("policies/results/table.md")

@@ -104,6 +104,25 @@ def test_resume_removes_stale_temporary_checkpoints(tmp_path):
     assert sorted(f.name for f in tmp_path.iterdir()) == ["model_5.pt"]
 
 
+def test_fine_tuning_names_an_init_checkpoint_trained_with_another_observation(tmp_path):
+    from standup.jobs.train import observation_differences
+    from tasks import make_task
+
+    soft = make_task("g1_soft")  # observes the last action a_{t-1} (delay 0, the term's default)
+    assert observation_differences(POLICIES / "g1_hard_default.pt", soft) == [
+        "policy.terms.last_action.params.delay: 1 there, unset here"]  # trained before the last-action fix
+    assert observation_differences(POLICIES / "g1_hard_default_delay0.pt", soft) == []
+    soft.env.observations["policy"].terms["phase"].params = {"scale": 2.0}
+    assert observation_differences(POLICIES / "g1_hard_default_delay0.pt", soft) == [
+        "policy.terms.phase.params.scale: unset there, 2.0 here"]
+    (tmp_path / "model_3.pt").write_bytes(b"")
+    assert observation_differences(tmp_path / "model_3.pt", soft) == [
+        f"no config beside {tmp_path / 'model_3.pt'}: the observation it was trained with is unknown"]
+    (tmp_path / "config.yaml").write_text("task_name: g1_hard\n")  # not a whole run config
+    (d,) = observation_differences(tmp_path / "model_3.pt", soft)
+    assert d.startswith(f"{tmp_path / 'config.yaml'} does not read as a task config (ValueError") and "not checked" in d
+
+
 def test_truncated_run_config_is_named(tmp_path):
     from standup.jobs.train import resumed_config, to_task
 

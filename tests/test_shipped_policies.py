@@ -55,6 +55,20 @@ def test_shipped_hard_policy_stands_on_hard_floor(tmp_path):
     assert abs(k["final_pelvis_height_m"] - STAND_HEIGHT) < 0.03 and k["final_uprightness"] > 0.98
 
 
+def test_hard_policy_trained_with_the_fixed_last_action_stands_leaning(tmp_path):
+    """g1_hard_default_delay0: the shipped recipe (4096 worlds, 720 iterations, seed 1) retrained with
+    the last action a_{t-1} (delay 0; g1_hard_default observes a_{t-2}). It stands on the hard floor
+    with the pelvis pitched ~20 degrees (final uprightness 0.970 here, policies/README.md): a success
+    (>= 0.95), but short of g1_hard_default's 0.999 -- the soft stage from it is the next GPU step."""
+    task = shipped_config("g1_hard_default_delay0")
+    assert task.task_name == "g1_hard" and task.env.motion == "default"
+    assert "delay" not in task.env.observations.policy.terms.last_action.params  # the default: 0, a_{t-1}
+    assert task.agent.num_envs == 4096 and task.agent.max_iterations == 720
+    k = play(tmp_path, f"checkpoint={POLICIES / 'g1_hard_default_delay0.pt'}", "floor=hard")["metrics"]
+    assert abs(k["final_pelvis_height_m"] - STAND_HEIGHT) < 0.03, k["final_pelvis_height_m"]
+    assert 0.95 <= k["final_uprightness"] < 0.99 and k["success_rate"] == 1.0, k["final_uprightness"]
+
+
 def test_shipped_ablation_falls_with_its_mean_action_and_stands_with_sampled_actions(tmp_path):
     """Table II's tracking-only column: the mean action follows the reference up, then falls once it
     ends; the same policy with its training-time action noise stays up (policies/README.md)."""

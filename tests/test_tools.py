@@ -65,6 +65,20 @@ def test_run_summary_names_a_bad_file(tmp_path):
     assert p.returncode != 0 and "metrics.jsonl:2 is not JSON" in p.stderr
 
 
+def test_run_summary_names_runs_apart_by_their_parent_folders(tmp_path):
+    sys.path.insert(0, str(ROOT / "tools"))
+    from run_summary import run_names
+
+    a, b = tmp_path / "w4096_seed1" / "g1_hard", tmp_path / "w8192_seed1" / "g1_hard"
+    soft = tmp_path / "w4096_seed1" / "g1_soft"
+    for d in (a, b, soft):
+        d.mkdir(parents=True)
+    assert run_names([a, soft]) == ["g1_hard", "g1_soft"]
+    assert run_names([a, b]) == ["w4096_seed1/g1_hard", "w8192_seed1/g1_hard"]
+    (b / "metrics.jsonl").write_text("")
+    assert run_names([a, b / "metrics.jsonl"]) == ["w4096_seed1/g1_hard", "w8192_seed1/g1_hard"]
+
+
 def test_run_summary_x_axes_chain_stages_or_overlay_runs():
     sys.path.insert(0, str(ROOT / "tools"))
     from run_summary import x_axes

@@ -129,6 +129,17 @@ def plot(runs: list[tuple[str, list[dict]]], keys, path: Path, overlay: bool = F
     plt.close(fig)
 
 
+def run_names(paths: list[Path]) -> list[str]:
+    """Each run's folder name, with as many parent folders as it takes to tell the runs apart
+    (two seeds' ``.../seed1/g1_hard`` and ``.../seed2/g1_hard`` -> ``seed1/g1_hard``, ``seed2/g1_hard``)."""
+    parts = [(p if p.is_dir() else p.parent).resolve().parts for p in paths]
+    for k in range(1, max(len(q) for q in parts) + 1):
+        names = ["/".join(q[-k:]) for q in parts]
+        if len(set(names)) == len(names):
+            return names
+    return names  # the same folder given twice: the same name
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("runs", type=Path, nargs="+", help="run folders (TensorBoard events or metrics.jsonl), or a metrics.jsonl")
@@ -142,7 +153,7 @@ def main(argv=None):
         raise SystemExit("run_summary: --every must be >= 1")
     if a.overlay and not a.plot:
         raise SystemExit("run_summary: --overlay only changes the plot; add --plot <file.png>")
-    runs = [(r.name if r.is_dir() else r.parent.name, read_metrics(r)) for r in a.runs]
+    runs = list(zip(run_names(a.runs), (read_metrics(r) for r in a.runs)))
     for name, rows in runs:
         if len(runs) > 1:
             print(f"\n{name}")

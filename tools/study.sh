@@ -26,7 +26,8 @@
 #   track     the tracking-only ablation on the clip (the paper's ablation is on the clip)
 # WORLDS=N (the tasks' num_envs: 4096) trains every stage at N worlds with the same samples and the same
 #   minibatch size: iterations / (N/4096), minibatches x (N/4096), read from the task configs; results go to
-#   <cell>_w<N>_seed<s> (the speed issue's larger-batch lever; N a multiple of 4096).
+#   <cell>_w<N>_seed<s> (the speed issue's larger-batch lever; N a multiple of 4096). WORLDS=8192, default cell, seed 1:
+#   never stood where 4096 worlds did (policies/README.md, 2026-12-21).
 # RESULTS_ROOT (logs/study), TRAIN_ARGS / PLAY_ARGS / STAT_WORLDS pass through to reproduce.sh; DRY=1 prints
 # each cell's reproduce.sh command instead of running it.
 set -uo pipefail

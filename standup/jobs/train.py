@@ -17,6 +17,9 @@ from standup.jobs.training import StandUpRunner, dist_info, rsl_rl_cfg
 from standup.validate import validate
 
 TASK_KEYS = ("task_name", "env", "agent", "init_checkpoint")
+# init_checkpoint=auto: the shipped g1_hard policy trained with the observation every new run uses (last action
+# a_{t-1}); g1_hard_default.pt predates the last-action fix and observes a_{t-2} (policies/README.md).
+SHIPPED_HARD = "g1_hard_default_delay0.pt"
 
 
 def to_task(cfg: DictConfig) -> TaskCfg:
@@ -61,7 +64,7 @@ def resolve_init_checkpoint(value, motion: str) -> str | None:
     if value in (None, "", "none", "null"):
         return None
     if value == "auto":
-        shipped = POLICIES / "g1_hard_default.pt"
+        shipped = POLICIES / SHIPPED_HARD
         if motion != "default":
             raise ValueError(
                 "g1_soft fine-tunes a g1_hard policy, and the shipped one is for the default motion only: "
@@ -77,6 +80,32 @@ def resolve_init_checkpoint(value, motion: str) -> str | None:
     if not path.exists():
         raise FileNotFoundError(f"init_checkpoint {value!r} does not exist")
     return str(path)
+
+
+def observation_differences(init: str | Path, task: TaskCfg) -> list[str]:
+    """Where the observation the checkpoint ``init`` was trained with (its config: ``<name>.yaml`` or the run's
+    config.yaml beside it) differs from ``task``'s, as ``<key>: <there> there, <here> here``; a fine-tune from a
+    policy that saw another observation starts off the inputs it learned on."""
+    path = Path(init)
+    found = [c for c in (path.with_suffix(".yaml"), path.parent / RUN_CONFIG) if c.exists()]
+    if not found:
+        return [f"no config beside {path}: the observation it was trained with is unknown"]
+    try:
+        theirs = to_task(load_run_config(found[0])).env.observations
+    except Exception as e:  # noqa: BLE001 - a config of another version: say so, the fine-tune goes on
+        return [f"{found[0]} does not read as a task config ({type(e).__name__}: {e}): the observation is not checked"]
+    a, b = (OmegaConf.to_container(OmegaConf.structured({"o": o}))["o"] for o in (theirs, task.env.observations))
+    out: list[str] = []
+
+    def walk(x, y, key):
+        if isinstance(x, dict) and isinstance(y, dict):
+            for k in sorted(set(x) | set(y), key=str):
+                walk(x.get(k, "unset"), y.get(k, "unset"), f"{key}.{k}" if key else str(k))
+        elif x != y:
+            out.append(f"{key}: {x} there, {y} here")
+
+    walk(a, b, "")
+    return out
 
 
 def load_run_config(path: Path) -> DictConfig:
@@ -168,6 +197,8 @@ def run(cfg: DictConfig) -> Path:
         if init:
             runner.init_from(init)
             print(f"[standup] initialised from {init}", flush=True)
+            for d in observation_differences(init, task):
+                print(f"[standup] warning: {init} was trained with another observation: {d}", flush=True)
     remaining = agent.max_iterations - runner.current_learning_iteration
     t0 = time.time()
     if remaining > 0:
