@@ -61,6 +61,15 @@ def checkpoints(run_dir: str | Path) -> list[Path]:
     return [Path(f) for f in sorted(files, key=lambda f: -int(CKPT_RE.search(f).group(1)))]
 
 
+def config_beside(checkpoint: str | Path) -> Path | None:
+    """The config a checkpoint was trained with: ``<name>.yaml`` beside a shipped policy (tools/ship_policy.py)
+    or its run's ``config.yaml``; None if neither is there."""
+    from standup.run_dir import RUN_CONFIG
+
+    path = Path(checkpoint)
+    return next((c for c in (path.with_suffix(".yaml"), path.parent / RUN_CONFIG) if c.exists()), None)
+
+
 def latest_checkpoint(run_dir: str | Path) -> Path:
     files = checkpoints(run_dir)
     if not files:

@@ -14,7 +14,7 @@ from omegaconf import OmegaConf
 from standup.eval.outputs import write_outputs
 from standup.paths import POLICIES
 from standup.sim import floor as floor_presets
-from standup.checkpoint import latest_checkpoint, load_checkpoint
+from standup.checkpoint import config_beside, latest_checkpoint, load_checkpoint
 
 DEFAULT_POLICY = POLICIES / "g1_soft_default.pt"
 
@@ -26,9 +26,9 @@ def checkpoint_and_config(checkpoint: str | None) -> tuple[Path, Path]:
         path = latest_checkpoint(path)
     if not path.exists():
         raise FileNotFoundError(f"checkpoint {path} not found (give checkpoint=<run folder or model_<iter>.pt>)")
-    for cfg in (path.with_suffix(".yaml"), path.parent / "config.yaml"):
-        if cfg.exists():
-            return path, cfg
+    cfg = config_beside(path)
+    if cfg is not None:
+        return path, cfg
     raise FileNotFoundError(f"no config for {path}: expected {path.with_suffix('.yaml')} or {path.parent / 'config.yaml'}")
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from standup.checkpoint import latest_checkpoint, latest_readable_checkpoint, remove_stale_temporaries
+from standup.checkpoint import config_beside, latest_checkpoint, latest_readable_checkpoint, remove_stale_temporaries
 from standup.config import TaskCfg
 from standup.paths import POLICIES
 from standup.run_dir import RUN_CONFIG, choose_log_dir
@@ -86,14 +86,13 @@ def observation_differences(init: str | Path, task: TaskCfg) -> list[str]:
     """Where the observation the checkpoint ``init`` was trained with (its config: ``<name>.yaml`` or the run's
     config.yaml beside it) differs from ``task``'s, as ``<key>: <there> there, <here> here``; a fine-tune from a
     policy that saw another observation starts off the inputs it learned on."""
-    path = Path(init)
-    found = [c for c in (path.with_suffix(".yaml"), path.parent / RUN_CONFIG) if c.exists()]
-    if not found:
-        return [f"no config beside {path}: the observation it was trained with is unknown"]
+    cfg = config_beside(init)
+    if cfg is None:
+        return [f"no config beside {init}: the observation it was trained with is unknown"]
     try:
-        theirs = to_task(load_run_config(found[0])).env.observations
+        theirs = to_task(load_run_config(cfg)).env.observations
     except Exception as e:  # noqa: BLE001 - a config of another version: say so, the fine-tune goes on
-        return [f"{found[0]} does not read as a task config ({type(e).__name__}: {e}): the observation is not checked"]
+        return [f"{cfg} does not read as a task config ({type(e).__name__}: {e}): the observation is not checked"]
     a, b = (OmegaConf.to_container(OmegaConf.structured({"o": o}))["o"] for o in (theirs, task.env.observations))
     out: list[str] = []
 
