@@ -1,6 +1,15 @@
 task_name: g1_soft
 env:
-  motion: default
+  robot:
+    xml: null
+    pelvis_body: pelvis
+    foot_bodies:
+    - left_ankle_roll_link
+    - right_ankle_roll_link
+    floor_geom: floor
+    stand_key: stand
+    fallen_key: fallen
+    visual_only: []
   floor:
     name: soft
     solref:
@@ -22,13 +31,8 @@ env:
     nconmax: 64
     njmax: 400
     overflow_check_interval: 24
-  action_scale: 0.25
+  episode_length_s: null
   reward_scale: null
-  stand_time: 2.0
-  phase_gate:
-    start: 0.65
-    span: 0.35
-    track_drop: 0.5
   observations:
     policy:
       terms:
@@ -58,7 +62,8 @@ env:
           params: {}
         last_action:
           func: last_action
-          params: {delay: 1}  # trained before the last-action fix: it observed a_{t-1} one step late (replays as trained)
+          params: {}
+      noise: {}
   rewards:
     pose:
       func: joint_pos_tracking
@@ -148,16 +153,19 @@ env:
       params:
         start_frames: 6
       mode: reset
+      interval_range_s: null
     joint_noise:
       func: joint_position_noise
       params:
         std: 0.005
       mode: reset
+      interval_range_s: null
     velocity_noise:
       func: velocity_noise
       params:
         std: 0.005
       mode: reset
+      interval_range_s: null
   curriculum:
     joint_noise:
       func: linear_param
@@ -173,11 +181,21 @@ env:
         param: std
         start: 0.005
         end: 0.1
+  motion: default
+  motion_height: ground
+  action_scale: 0.25
+  stand_time: 2.0
+  reward_frame: next
+  ref_root_velocity: finite_difference
+  phase_gate:
+    start: 0.65
+    span: 0.35
+    track_drop: 0.5
 agent:
   num_envs: 4096
   num_steps_per_env: 24
   max_iterations: 100
-  save_interval: 10
+  save_interval: 25
   hidden_dims:
   - 512
   - 256
@@ -196,11 +214,15 @@ agent:
   entropy_coef: 0.001
   value_loss_coef: 1.0
   max_grad_norm: 1.0
-init_checkpoint: logs/default_hard
+  sync_free_update: false
+  torch_compile_mode: null
+init_checkpoint: logs/study/default_seed1/g1_hard
 motion: default
-device: cuda
+obs: null
+start: null
+device: auto
 seed: 1
 logger: jsonl
 wandb_project: standup
 resume: null
-checkpoint_dir: /work/main/logs/default_soft
+checkpoint_dir: logs/study/default_seed1/g1_soft

@@ -109,11 +109,11 @@ def test_fine_tuning_names_an_init_checkpoint_trained_with_another_observation(t
     from tasks import make_task
 
     soft = make_task("g1_soft")  # observes the last action a_{t-1} (delay 0, the term's default)
-    assert observation_differences(POLICIES / "g1_hard_default.pt", soft) == [
+    assert observation_differences(POLICIES / "bones_bal_rsi_g1_hard.pt", soft) == [
         "policy.terms.last_action.params.delay: 1 there, unset here"]  # trained before the last-action fix
-    assert observation_differences(POLICIES / "g1_hard_default_delay0.pt", soft) == []
+    assert observation_differences(POLICIES / "g1_hard_default.pt", soft) == []
     soft.env.observations["policy"].terms["phase"].params = {"scale": 2.0}
-    assert observation_differences(POLICIES / "g1_hard_default_delay0.pt", soft) == [
+    assert observation_differences(POLICIES / "g1_hard_default.pt", soft) == [
         "policy.terms.phase.params.scale: unset there, 2.0 here"]
     (tmp_path / "model_3.pt").write_bytes(b"")
     assert observation_differences(tmp_path / "model_3.pt", soft) == [

@@ -48,23 +48,23 @@ def test_default_play_is_the_shipped_soft_policy_and_it_stands(tmp_path):
     assert k["max_penetration_mm"] > 10  # the soft floor really yields under the robot
 
 
-def test_shipped_hard_policy_stands_on_hard_floor(tmp_path):
+def test_shipped_default_pair_observes_the_last_action_without_delay():
+    """Retrained after the last-action fix (2026-12-21): both observe a_{t-1} (the term's default, delay 0)."""
+    for name in ("g1_hard_default", "g1_soft_default"):
+        task = shipped_config(name)
+        assert "delay" not in task.env.observations.policy.terms.last_action.params, name
+        assert task.agent.num_envs == 4096, name
+    assert shipped_config("g1_hard_default").agent.max_iterations == 720
+    assert shipped_config("g1_soft_default").agent.max_iterations == 100
+
+
+def test_shipped_hard_policy_stands_leaning_on_hard_floor(tmp_path):
+    """g1_hard_default (4096 worlds, 720 iterations, seed 1) stands on the hard floor with the pelvis
+    pitched ~20 degrees (final uprightness 0.970 here, policies/README.md): a success (>= 0.95), short of
+    the 0.98 its soft stage reaches; the soft fine-tune straightens it."""
     m = play(tmp_path, f"checkpoint={POLICIES / 'g1_hard_default.pt'}", "floor=hard")
     k = m["metrics"]
     assert m["label"] == "g1_hard@hard"
-    assert abs(k["final_pelvis_height_m"] - STAND_HEIGHT) < 0.03 and k["final_uprightness"] > 0.98
-
-
-def test_hard_policy_trained_with_the_fixed_last_action_stands_leaning(tmp_path):
-    """g1_hard_default_delay0: the shipped recipe (4096 worlds, 720 iterations, seed 1) retrained with
-    the last action a_{t-1} (delay 0; g1_hard_default observes a_{t-2}). It stands on the hard floor
-    with the pelvis pitched ~20 degrees (final uprightness 0.970 here, policies/README.md): a success
-    (>= 0.95), but short of g1_hard_default's 0.999 -- the soft stage from it is the next GPU step."""
-    task = shipped_config("g1_hard_default_delay0")
-    assert task.task_name == "g1_hard" and task.env.motion == "default"
-    assert "delay" not in task.env.observations.policy.terms.last_action.params  # the default: 0, a_{t-1}
-    assert task.agent.num_envs == 4096 and task.agent.max_iterations == 720
-    k = play(tmp_path, f"checkpoint={POLICIES / 'g1_hard_default_delay0.pt'}", "floor=hard")["metrics"]
     assert abs(k["final_pelvis_height_m"] - STAND_HEIGHT) < 0.03, k["final_pelvis_height_m"]
     assert 0.95 <= k["final_uprightness"] < 0.99 and k["success_rate"] == 1.0, k["final_uprightness"]
 

@@ -71,13 +71,13 @@ def test_soft_finetune_starts_from_a_checkpoint_with_curriculum(tmp_path):
 
 
 def test_soft_finetune_from_the_shipped_policy(tmp_path):
-    """task=g1_soft's init_checkpoint=auto is policies/g1_hard_default_delay0.pt, a weights-only file trained
+    """task=g1_soft's init_checkpoint=auto is policies/g1_hard_default.pt, a weights-only file trained
     with the observation the soft stage uses (no warning that it saw another one)."""
     soft = tmp_path / "soft"
     out = train(*COMMON, "task=g1_soft", "agent.max_iterations=1", f"checkpoint_dir={soft}")
-    assert "initialised from" in out and "g1_hard_default_delay0.pt" in out
+    assert "initialised from" in out and "g1_hard_default.pt" in out
     assert "trained with another observation" not in out
-    shipped = torch.load(ROOT / "policies" / "g1_hard_default_delay0.pt", weights_only=False)["actor_state_dict"]
+    shipped = torch.load(ROOT / "policies" / "g1_hard_default.pt", weights_only=False)["actor_state_dict"]
     tuned = torch.load(soft / "model_0.pt", weights_only=False)["actor_state_dict"]
     # started from the shipped normaliser (millions of samples), then updated by 4 x 6 more
     assert float(tuned["obs_normalizer.count"]) == pytest.approx(float(shipped["obs_normalizer.count"]) + 24)

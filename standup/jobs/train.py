@@ -17,9 +17,9 @@ from standup.jobs.training import StandUpRunner, dist_info, rsl_rl_cfg
 from standup.validate import validate
 
 TASK_KEYS = ("task_name", "env", "agent", "init_checkpoint")
-# init_checkpoint=auto: the shipped g1_hard policy trained with the observation every new run uses (last action
-# a_{t-1}); g1_hard_default.pt predates the last-action fix and observes a_{t-2} (policies/README.md).
-SHIPPED_HARD = "g1_hard_default_delay0.pt"
+# init_checkpoint=auto: the shipped hard stage of the default pair, trained with the observation every new run
+# uses (last action a_{t-1}, policies/README.md).
+SHIPPED_HARD = "g1_hard_default.pt"
 
 
 def to_task(cfg: DictConfig) -> TaskCfg:
