@@ -86,6 +86,7 @@ def reset_events(std_q: float = RESET_NOISE_STD["joint"], std_qd: float = RESET_
 # Each edits a task's env config in place: the start_frame event's frames and the start-state curriculum.
 START_FRAMES_PAPER = 6  # the paper: a frame drawn from the first 6 reference frames
 START_CURRICULUM_UNTIL = 0.7  # start=curriculum: training progress by which the start frames reach the paper's 6
+START_CURRICULUM_HOLD = 0.0  # start=curriculum: training progress up to which the whole reference stays the start range
 
 
 def start_paper(env) -> None:
@@ -100,10 +101,12 @@ def start_whole(env) -> None:
     env.curriculum.pop("start_state", None)
 
 
-def start_curriculum(env, until: float = START_CURRICULUM_UNTIL) -> None:
-    """The whole reference at first, annealed linearly to the paper's first 6 frames by progress ``until``."""
+def start_curriculum(env, until: float = START_CURRICULUM_UNTIL, hold: float = START_CURRICULUM_HOLD) -> None:
+    """The whole reference up to progress ``hold``, then annealed linearly to the paper's first 6 frames by
+    progress ``until``."""
     env.events["start_frame"].params["start_frames"] = -1
-    env.curriculum["start_state"] = CurriculumTermCfg("anneal_start_frames", {"end": START_FRAMES_PAPER, "until": until})
+    env.curriculum["start_state"] = CurriculumTermCfg(
+        "anneal_start_frames", {"end": START_FRAMES_PAPER, "until": until, "hold": hold})
 
 
 START_STATES = {"paper": start_paper, "whole": start_whole, "curriculum": start_curriculum}

@@ -129,7 +129,7 @@ def test_start_selects_where_episodes_begin():
     cur = to_task(compose("config", overrides=["task=g1_hard", "start=curriculum"]))
     assert cur.env.events["start_frame"].params["start_frames"] == -1
     term = cur.env.curriculum["start_state"]
-    assert term.func == "anneal_start_frames" and term.params == {"end": 6, "until": 0.7}
+    assert term.func == "anneal_start_frames" and term.params == {"end": 6, "until": 0.7, "hold": 0.0}
     assert set(cur.env.curriculum) == {"start_state"}  # g1_hard has no other curriculum term
     soft = to_task(compose("config", overrides=["task=g1_soft", "start=curriculum"]))
     assert set(soft.env.curriculum) == {"joint_noise", "velocity_noise", "start_state"}  # the noise curriculum stays
@@ -144,12 +144,14 @@ def test_start_takes_its_option_parameters():
     option does not take, or a mapping without a known name, is refused by name."""
     cur = to_task(compose("config", overrides=["task=g1_hard", "start={name:curriculum,until:0.5}"]))
     assert cur.env.events["start_frame"].params["start_frames"] == -1
-    assert cur.env.curriculum["start_state"].params == {"end": 6, "until": 0.5}
+    assert cur.env.curriculum["start_state"].params == {"end": 6, "until": 0.5, "hold": 0.0}
+    held = to_task(compose("config", overrides=["task=g1_hard", "start={name:curriculum,hold:0.6,until:0.9}"]))
+    assert held.env.curriculum["start_state"].params == {"end": 6, "until": 0.9, "hold": 0.6}
     whole = to_task(compose("config", overrides=["start={name:whole}"]))
     assert whole.env.events["start_frame"].params["start_frames"] == -1 and "start_state" not in whole.env.curriculum
     with pytest.raises(ValueError, match=r"start=whole: unknown parameter\(s\) \['until'\]; it takes none"):
         to_task(compose("config", overrides=["start={name:whole,until:0.5}"]))
-    with pytest.raises(ValueError, match=r"start=curriculum: unknown parameter\(s\) \['end'\]; it takes \['until'\]"):
+    with pytest.raises(ValueError, match=r"start=curriculum: unknown parameter\(s\) \['end'\]; it takes \['until', 'hold'\]"):
         to_task(compose("config", overrides=["start={name:curriculum,end:3}"]))
     with pytest.raises(ValueError, match="known start states"):
         to_task(compose("config", overrides=["start={until:0.5}"]))

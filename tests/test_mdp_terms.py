@@ -220,6 +220,18 @@ def test_start_state_curriculum_anneals_from_the_whole_motion_to_the_first_frame
         curriculum.anneal_start_frames(env, end=6, until=0.0)
 
 
+def test_start_state_curriculum_holds_the_whole_motion_before_it_anneals():
+    """hold=0.4, until=0.8: every frame up to progress 0.4 (the policy first learns the upright frames), then
+    linearly to the first 6 by 0.8: halfway (0.6) 1000 + 0.5 (6 - 1000) = 503."""
+    env = event_env({"start_frame": EventTermCfg("reset_to_reference", {"start_frames": 6})},
+                    motion_qpos=torch.zeros(1000, 36))
+    for p, expect in [(0.0, 1000), (0.4, 1000), (0.6, 503), (0.8, 6), (1.0, 6)]:
+        env.training_progress = lambda p=p: p
+        assert curriculum.anneal_start_frames(env, end=6, until=0.8, hold=0.4) == expect
+    with pytest.raises(ValueError, match="hold=0.8, until=0.8 must satisfy"):
+        curriculum.anneal_start_frames(env, end=6, until=0.8, hold=0.8)
+
+
 def test_unknown_terms_name_the_problem():
     with pytest.raises(KeyError, match="Did you mean.*joint_pos_tracking"):
         resolve("reward", "joint_pos_trackin")

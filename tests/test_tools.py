@@ -65,6 +65,27 @@ def test_run_summary_names_a_bad_file(tmp_path):
     assert p.returncode != 0 and "metrics.jsonl:2 is not JSON" in p.stderr
 
 
+def test_run_summary_segments_give_each_command_of_a_resumed_run_its_rate(tmp_path):
+    """Killed at iteration 4, resumed from model_2.pt (iterations 3-4 logged twice), then alone on the card:
+    two commands, each rate the median without its first (compiling) iteration."""
+    def row(i, fps, sec):
+        return json.dumps({"iteration": i, "Perf/total_fps": fps, "Perf/collection_time": sec - 0.1,
+                           "Perf/learning_time": 0.1})
+    first = [row(0, 10.0, 90.0)] + [row(i, 100.0 + i, 2.0) for i in range(1, 5)]     # median of 101-104: 102.5
+    second = [row(3, 20.0, 80.0)] + [row(i, 300.0, 0.5) for i in range(4, 8)]
+    (tmp_path / "metrics.jsonl").write_text("\n".join(first + second) + "\n")
+    p = tool("tools/run_summary.py", str(tmp_path), "--segments")
+    assert p.returncode == 0, p.stderr
+    body = [[c.strip() for c in line.split("|")[1:-1]] for line in p.stdout.splitlines()
+            if line.startswith("| ") and not line.startswith("| command")]
+    assert body == [["1", "0-4", "102", "2.000"], ["2", "3-7", "300", "0.500"]]
+    from torch.utils.tensorboard import SummaryWriter
+
+    SummaryWriter(str(tmp_path / "tb")).close()
+    p = tool("tools/run_summary.py", str(tmp_path / "tb"), "--segments")
+    assert p.returncode != 0 and "--segments needs metrics.jsonl" in p.stderr
+
+
 def test_run_summary_names_runs_apart_by_their_parent_folders(tmp_path):
     sys.path.insert(0, str(ROOT / "tools"))
     from run_summary import run_names

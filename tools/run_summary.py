@@ -4,6 +4,7 @@ metrics.jsonl (`logger=jsonl`).
   python tools/run_summary.py logs/g1_hard [--every 25] [--keys Episode/final_pelvis_height ...]
   python tools/run_summary.py logs/g1_hard logs/g1_soft --plot curves.png   # stages one after another
   python tools/run_summary.py logs/g1_hard logs/track_hard --overlay --plot ablation.png  # runs side by side
+  python tools/run_summary.py logs/study/*/g1_hard --segments   # the rate of each command of a resumed jsonl run
 
 Rows: every N-th iteration and the last one; columns: mean reward and episode length, the final
 pelvis height of finished episodes, the standing-reward terms and the termination rates.
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import sys
 from pathlib import Path
 
@@ -29,11 +31,14 @@ DEFAULT_KEYS = (
 )
 
 
-def read_metrics(path: Path) -> list[dict]:
-    """One dict per iteration: from ``metrics.jsonl`` (or the file given), else the folder's TensorBoard event files."""
+def read_metrics(path: Path, raw: bool = False) -> list[dict]:
+    """One dict per iteration: from ``metrics.jsonl`` (or the file given), else the folder's TensorBoard event files.
+    ``raw``: the jsonl rows as written, a resumed run's repeated iterations included (``segments``)."""
     f = path / "metrics.jsonl" if path.is_dir() else path
     events = sorted(path.glob("events.out.tfevents.*")) if path.is_dir() else []
     if path.is_dir() and not f.exists() and events:
+        if raw:
+            raise SystemExit(f"run_summary: {path} has TensorBoard logs only; --segments needs metrics.jsonl (logger=jsonl)")
         return read_tensorboard(events)
     if path.name.startswith("events.out.tfevents."):
         return read_tensorboard([path])
@@ -48,7 +53,7 @@ def read_metrics(path: Path) -> list[dict]:
                 raise SystemExit(f"run_summary: {f}:{n} is not JSON ({e})") from None
     if not rows:
         raise SystemExit(f"run_summary: {f} is empty")
-    return drop_redone(rows)
+    return rows if raw else drop_redone(rows)
 
 
 def read_tensorboard(files: list[Path]) -> list[dict]:
@@ -79,6 +84,36 @@ def drop_redone(rows: list[dict]) -> list[dict]:
                 kept.pop()
         kept.append(r)
     return kept
+
+
+def segments(rows: list[dict]) -> list[dict]:
+    """Split raw jsonl rows at each resume (an iteration not above the one before it: the command that
+    continued a run) and give each command's iterations and its median rate, its first iteration left out
+    (kernel compilation, graph capture): rsl_rl's policy steps/s and the seconds of collection + update."""
+    parts: list[list[dict]] = []
+    for r in rows:
+        it = r.get("iteration")
+        if not parts or (it is not None and parts[-1][-1].get("iteration") is not None and it <= parts[-1][-1]["iteration"]):
+            parts.append([])
+        parts[-1].append(r)
+    out = []
+    for rs in parts:
+        steady = rs[1:]
+        fps = [r["Perf/total_fps"] for r in steady if "Perf/total_fps" in r]
+        sec = [r["Perf/collection_time"] + r["Perf/learning_time"] for r in steady
+               if "Perf/collection_time" in r and "Perf/learning_time" in r]
+        out.append({"first": rs[0].get("iteration"), "last": rs[-1].get("iteration"),
+                    "fps": statistics.median(fps) if fps else None, "s_per_iter": statistics.median(sec) if sec else None})
+    return out
+
+
+def segments_table(segs: list[dict]) -> str:
+    out = ["| command | iterations | median policy steps/s | median s per iteration |", "|---:|---|---:|---:|"]
+    for n, s in enumerate(segs, 1):
+        fps = "-" if s["fps"] is None else f"{s['fps']:,.0f}"
+        sec = "-" if s["s_per_iter"] is None else f"{s['s_per_iter']:.3f}"
+        out.append(f"| {n} | {s['first']}-{s['last']} | {fps} | {sec} |")
+    return "\n".join(out)
 
 
 def table(rows: list[dict], keys, every: int) -> str:
@@ -148,11 +183,17 @@ def main(argv=None):
     p.add_argument("--plot", type=Path, help="also write the curves of --keys to this image")
     p.add_argument("--overlay", action="store_true",
                    help="plot the runs on one iteration axis (compare runs) instead of one after another (stages)")
+    p.add_argument("--segments", action="store_true",
+                   help="instead of the table: each command of a resumed run (jsonl) with its median rate")
     a = p.parse_args(argv)
     if a.every < 1:
         raise SystemExit("run_summary: --every must be >= 1")
     if a.overlay and not a.plot:
         raise SystemExit("run_summary: --overlay only changes the plot; add --plot <file.png>")
+    if a.segments:
+        for name, path in zip(run_names(a.runs), a.runs):
+            print(f"\n{name}\n" + segments_table(segments(read_metrics(path, raw=True))))
+        return 0
     runs = list(zip(run_names(a.runs), (read_metrics(r) for r in a.runs)))
     for name, rows in runs:
         if len(runs) > 1:

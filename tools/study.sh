@@ -17,6 +17,9 @@
 #   rsi       start frame drawn over the whole clip (reference-state initialisation; start=whole)
 #   ssc       start-state curriculum: the whole clip at first, the first 6 frames from 70 % of training on
 #             (start=curriculum; tasks/mdp_tables.py START_STATES)
+#   ssc_hold  the same, holding the whole clip until 60 % of training, the first 6 frames from 90 % on
+#             (start={name:curriculum,hold:0.6,until:0.9}; ssc, seed 1, narrowed the starts before the policy
+#             held the upright frames, and RSI on the clip stood up from its late frames only from ~40 % on)
 #   ground    preprocessing: height=ground instead of balanced       authors  preprocessing: height=none
 #   mb48      PPO: 48 minibatches of 2048 samples (the paper's SB3 minibatch; ~12x the gradient steps), both stages
 #   fixedlr   PPO: fixed learning rate 3e-4 in the hard stage instead of KL-adaptive
@@ -59,6 +62,7 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args
     paper)    echo "$CLIP|complete|||" ;;
     rsi)      echo "$CLIP|complete|start=whole||" ;;
     ssc)      echo "$CLIP|complete|start=curriculum||" ;;
+    ssc_hold) echo "$CLIP|complete|start={name:curriculum,hold:0.6,until:0.9}||" ;;
     ground)   echo "${CLIP_GROUND:-clip_ground.npz}|complete|||" ;;
     authors)  echo "${CLIP_NONE:-clip_none.npz}|complete|||" ;;
     mb48)     echo "$CLIP|complete|||agent.num_mini_batches=48" ;;
@@ -66,7 +70,7 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args
     fric06)   echo "$CLIP|complete|||env.floor.friction=[0.6,0.005,0.0001]" ;;
     nohand)   echo "$CLIP|complete|||env.robot.visual_only=[left_hand_collision,right_hand_collision]" ;;
     track)    echo "$CLIP|ablation|||" ;;
-    *) echo "[study] unknown cell '$1' (known: default ablation paper rsi ssc ground authors mb48 fixedlr fric06 nohand track)" >&2
+    *) echo "[study] unknown cell '$1' (known: default ablation paper rsi ssc ssc_hold ground authors mb48 fixedlr fric06 nohand track)" >&2
        return 2 ;;
   esac
 }

@@ -26,17 +26,18 @@ def linear_param(env, term: str, param: str, start: float, end: float) -> float:
 
 
 @register("curriculum")
-def anneal_start_frames(env, end: int, until: float, term: str = "start_frame") -> int:
-    """Start-state curriculum: event ``term``'s ``start_frames`` goes linearly from every reference frame
-    (reference-state initialisation over the whole motion) at progress 0 to the first ``end`` frames
-    (the paper's start) at progress ``until``, and stays there. ``end`` and ``until`` have no defaults here:
-    the task table (``tasks/mdp_tables.py``: START_FRAMES_PAPER, START_CURRICULUM_UNTIL) is their one source."""
-    if not 0.0 < until <= 1.0:
-        raise ValueError(f"anneal_start_frames: until={until} must be in (0, 1]")
+def anneal_start_frames(env, end: int, until: float, hold: float = 0.0, term: str = "start_frame") -> int:
+    """Start-state curriculum: event ``term``'s ``start_frames`` stays at every reference frame (reference-state
+    initialisation over the whole motion) up to training progress ``hold``, then goes linearly to the first
+    ``end`` frames (the paper's start) at progress ``until``, and stays there. ``end``, ``until`` and ``hold``
+    come from the task table (``tasks/mdp_tables.py``: START_FRAMES_PAPER, START_CURRICULUM_UNTIL,
+    START_CURRICULUM_HOLD), their one source."""
+    if not 0.0 <= hold < until <= 1.0:
+        raise ValueError(f"anneal_start_frames: hold={hold}, until={until} must satisfy 0 <= hold < until <= 1")
     frames = len(env.motion_qpos)
     if not 1 <= end <= frames:
         raise ValueError(f"anneal_start_frames: end={end} must be in [1, {frames}] (reference frames)")
-    s = min(1.0, env.training_progress() / until)
+    s = min(1.0, max(0.0, env.training_progress() - hold) / (until - hold))
     value = int(round(frames + s * (end - frames)))
     _set_event_param(env, term, "start_frames", value)
     return value
