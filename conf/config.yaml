@@ -10,7 +10,8 @@ motion: default          # "default", a shipped motion name, or a path to a BONE
                          # env.motion_height=body|balanced|lift|constant|none changes a .csv motion's height correction
 obs: null                # null: the task's observation; proprio: what a real G1 measures (actor) + privileged critic
 start: null              # null: the task's start states; paper (first 6 frames) | whole (any frame) | curriculum
-                         # (whole -> first 6 by 70 % of training): tasks/mdp_tables.py START_STATES;
+                         # (whole -> first 6 by 70 % of training) | reverse (last 25 % -> whole by 70 %):
+                         # tasks/mdp_tables.py START_STATES;
                          # with parameters: start={name:curriculum,until:0.5}
 device: auto             # auto | cpu | cuda | cuda:N
 seed: 1

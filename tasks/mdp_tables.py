@@ -86,7 +86,9 @@ def reset_events(std_q: float = RESET_NOISE_STD["joint"], std_qd: float = RESET_
 # Each edits a task's env config in place: the start_frame event's frames and the start-state curriculum.
 START_FRAMES_PAPER = 6  # the paper: a frame drawn from the first 6 reference frames
 START_CURRICULUM_UNTIL = 0.7  # start=curriculum: training progress by which the start frames reach the paper's 6
-START_CURRICULUM_HOLD = 0.0  # start=curriculum: training progress up to which the whole reference stays the start range
+START_CURRICULUM_HOLD = 0.0  # start=curriculum|reverse: training progress up to which the schedule holds its first value
+START_REVERSE_BEGIN = 0.75  # start=reverse: the starts first span the last 25 % of the reference (the authors' clip: standing)
+START_REVERSE_UNTIL = 0.7  # start=reverse: training progress by which the starts span the whole reference
 
 
 def start_paper(env) -> None:
@@ -109,7 +111,18 @@ def start_curriculum(env, until: float = START_CURRICULUM_UNTIL, hold: float = S
         "anneal_start_frames", {"end": START_FRAMES_PAPER, "until": until, "hold": hold})
 
 
-START_STATES = {"paper": start_paper, "whole": start_whole, "curriculum": start_curriculum}
+def start_reverse(env, begin: float = START_REVERSE_BEGIN, until: float = START_REVERSE_UNTIL,
+                  hold: float = START_CURRICULUM_HOLD) -> None:
+    """Reverse curriculum: start frames from fraction ``begin`` of the reference to its end, the first of them
+    moved linearly to frame 0 by progress ``until`` (then the whole reference; the soft stage starts from
+    the paper's first 6 frames)."""
+    env.events["start_frame"].params["start_frames"] = -1
+    env.events["start_frame"].params["first_frame"] = 0  # the curriculum sets it before the first reset
+    env.curriculum["start_state"] = CurriculumTermCfg(
+        "anneal_first_frame", {"begin": begin, "until": until, "hold": hold})
+
+
+START_STATES = {"paper": start_paper, "whole": start_whole, "curriculum": start_curriculum, "reverse": start_reverse}
 
 
 def reset_noise_curriculum() -> dict:

@@ -135,6 +135,10 @@ def test_start_selects_where_episodes_begin():
     assert set(soft.env.curriculum) == {"joint_noise", "velocity_noise", "start_state"}  # the noise curriculum stays
     paper = to_task(compose("config", overrides=["start=paper", "env.events.start_frame.params.start_frames=-1"]))
     assert paper.env.events["start_frame"].params["start_frames"] == 6  # the named protocol wins over the field
+    rev = to_task(compose("config", overrides=["task=g1_hard", "start=reverse"]))
+    assert rev.env.events["start_frame"].params == {"start_frames": -1, "first_frame": 0}
+    assert rev.env.curriculum["start_state"].func == "anneal_first_frame"
+    assert rev.env.curriculum["start_state"].params == {"begin": 0.75, "until": 0.7, "hold": 0.0}
     with pytest.raises(ValueError, match="start='rsi': known start states"):
         to_task(compose("config", overrides=["start=rsi"]))
 

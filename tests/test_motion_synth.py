@@ -101,6 +101,20 @@ def test_kinematic_sanity(report, shipped):
     assert np.abs(shipped.joint_vel).max() < 10.0  # no jumps [rad/s]
 
 
+def test_root_orientation_continuous_across_euler_wraps(case, shipped):
+    """The CSV's extrinsic-XYZ angles wrap (the roll's root_rotate columns jump by 180 and 360 deg where an
+    angle crosses +-180 deg or the pitch passes 90 deg); the loaded quaternions must not: consecutive frames
+    differ by less than 0.05 rad (the roll turns its root at most ~3 rad/s, 0.025 rad a frame at 120 fps)."""
+    header, table = read_table(case[1])
+    euler_step = np.abs(np.diff(table[:, np.isin(header, ROOT_ROT_COLS)], axis=0)).max()
+    if case[1].name == "roll_standup.csv":
+        assert euler_step > 90.0  # the file does wrap, so this test covers the loader's handling of it
+    q = shipped.root_quat
+    step = 2.0 * np.arccos(np.clip(np.abs(np.sum(q[1:] * q[:-1], axis=1)), 0.0, 1.0))
+    assert step.max() < 0.05
+    assert np.linalg.norm(shipped.qvel[:, 3:6], axis=1).max() < 6.0  # root angular speed, rad/s
+
+
 def test_feet_planted_and_flat_while_bearing_weight(report):
     assert report["feet_min_lowest"] >= -0.003
     assert report["feet_max_lowest"] <= 0.01  # both feet on the floor

@@ -279,3 +279,74 @@ def test_pack_results_keeps_the_small_files_and_the_newest_checkpoint_of_each_st
     bad = subprocess.run(["bash", "tools/pack_results.sh", str(tmp_path / "nope"), str(tmp_path / "o")], cwd=ROOT,
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "is not a folder" in bad.stderr
+
+
+FAKE_MPS = """#!/usr/bin/env bash
+# a stand-in for nvidia-cuda-mps-control: -d starts the 'daemon' (a state file), stdin commands talk to it
+state="$(dirname "$0")/daemon"
+if [ "${1:-}" = -d ]; then echo "-d" >> "$state.log"; touch "$state"; exit 0; fi
+read -r cmd
+echo "$cmd" >> "$state.log"
+if [ ! -f "$state" ]; then echo "Cannot find MPS control daemon process"; exit 1; fi
+if [ "$cmd" = quit ]; then rm -f "$state"; fi
+exit 0
+"""
+
+
+@pytest.fixture
+def fake_mps(tmp_path, monkeypatch):
+    """A fake nvidia-cuda-mps-control first on PATH; returns its folder (daemon = state file, daemon.log = calls)."""
+    exe = tmp_path / "nvidia-cuda-mps-control"
+    exe.write_text(FAKE_MPS)
+    exe.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{tmp_path}{os.pathsep}{os.environ['PATH']}")
+    return tmp_path
+
+
+def test_mps_daemon_starts_and_stops_only_a_daemon_it_started(fake_mps):
+    from standup.jobs.mps import mps_daemon
+
+    with mps_daemon("auto") as on:
+        assert on and (fake_mps / "daemon").exists()
+    assert not (fake_mps / "daemon").exists()  # it started it, so it stopped it
+    assert (fake_mps / "daemon.log").read_text().split() == ["get_server_list", "-d", "quit"]
+    (fake_mps / "daemon").touch()  # one already running (another user of the card): left alone
+    with mps_daemon("on") as on:
+        assert on
+    assert (fake_mps / "daemon").exists()
+    with mps_daemon("off") as on:
+        assert not on
+    assert (fake_mps / "daemon.log").read_text().split()[3:] == ["get_server_list"]  # 'off' never asked
+
+
+def test_mps_on_without_the_control_program_says_what_is_missing(monkeypatch, tmp_path):
+    from standup.jobs.mps import mps_daemon
+
+    monkeypatch.setenv("PATH", str(tmp_path))  # nothing there
+    with mps_daemon("auto") as on:
+        assert not on
+    with pytest.raises(RuntimeError, match="nvidia-cuda-mps-control is not on PATH"):
+        with mps_daemon("on"):
+            pass
+    with pytest.raises(ValueError, match="expected one of"):
+        with mps_daemon("yes"):
+            pass
+
+
+def test_study_starts_mps_for_its_cells_and_stops_it(fake_mps, tmp_path):
+    """MPS=on: the daemon runs while the cells do, and is gone after; an unknown cell starts nothing."""
+    env = dict(os.environ, CELLS="nope", MPS="on")
+    bad = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "unknown cell 'nope'" in bad.stderr
+    assert not (fake_mps / "daemon.log").exists()
+    env = dict(env, CELLS="default", RESULTS_ROOT=str(tmp_path / "study"), STAGGER="0",
+               TRAIN_ARGS="device=cpu agent.num_envs=2 agent.num_steps_per_env=2 agent.max_iterations=1",
+               DEADLINE="1")  # reproduce.sh stops at once (under its 20 s floor): only the MPS bracket runs
+    p = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    assert "[study] CUDA MPS: started" in p.stdout, p.stdout + p.stderr
+    assert (fake_mps / "daemon.log").read_text().split() == ["get_server_list", "-d", "quit"]
+    assert not (fake_mps / "daemon").exists()
+    (fake_mps / "daemon").touch()  # another study's daemon: used, and left running
+    p = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    assert "[study] CUDA MPS: running" in p.stdout, p.stdout + p.stderr
+    assert (fake_mps / "daemon").exists() and (fake_mps / "daemon.log").read_text().split()[3:] == ["get_server_list"]

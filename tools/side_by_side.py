@@ -12,6 +12,11 @@ Every run writes to ``<out>/<k>_<overrides>`` (``checkpoint_dir=``; resumable wi
 and its console to ``train.log`` there. The table: each run's iterations, samples, seconds and samples/s
 (from train.py's closing line) and the aggregate samples/s = all samples / wall-clock of the whole command.
 Exit status: 0 if every run succeeded, else 1 (failed runs are named with their log).
+
+``--mps auto`` (the default) runs the trainings under CUDA MPS where ``nvidia-cuda-mps-control`` is on PATH
+and no run is on the CPU (``standup/jobs/mps.py``: the kernels of the K processes then share the card
+instead of taking turns; four 4096-world trainings on one H200: 2.01x one alone with MPS, 1.31x without).
+``--mps on`` requires it, ``--mps off`` never uses it. A daemon the tool started is stopped at the end.
 """
 
 from __future__ import annotations
@@ -26,6 +31,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+from standup.jobs.mps import MODES, mps_daemon  # noqa: E402
 TRAINED = re.compile(r"trained (\d+) iterations, (\d+) policy steps in ([\d.]+) s")
 
 
@@ -93,6 +101,8 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", type=int, nargs="+", help="one run per seed, each with the overrides after --")
     p.add_argument("--out", type=Path, default=None, help="parent folder of the runs (default logs/side_by_side/<time>)")
     p.add_argument("--stagger", type=float, default=5.0, help="seconds between starts (default 5)")
+    p.add_argument("--mps", choices=MODES, default="auto",
+                   help="CUDA MPS for the runs: auto (where available and no run is on the CPU), on, off")
     a, rest = p.parse_known_args(argv)
     if rest and rest[0] == "--":
         rest = rest[1:]
@@ -107,11 +117,18 @@ def main(argv=None) -> int:
     clash = {str(r.folder) for r in runs}
     if len(clash) != len(runs):
         p.error("two runs would share one folder; give each its own checkpoint_dir=")
-    t0 = time.time()
-    launch(runs, a.stagger)
-    for r in runs:
-        r.rc = r.proc.wait()
-    wall = time.time() - t0
+    on_cpu = any(o in ("device=cpu", "+device=cpu") for r in runs for o in r.overrides)
+    mode = "off" if a.mps == "auto" and on_cpu else a.mps
+    try:
+        with mps_daemon(mode) as shared:
+            print(f"[side_by_side] {len(runs)} runs, CUDA MPS {'on' if shared else 'off'}", flush=True)
+            t0 = time.time()
+            launch(runs, a.stagger)
+            for r in runs:
+                r.rc = r.proc.wait()
+            wall = time.time() - t0
+    except RuntimeError as e:
+        p.error(str(e))
     print(table(runs, wall))
     bad = [r for r in runs if r.rc != 0]
     for r in bad:

@@ -20,6 +20,9 @@
 #   ssc_hold  the same, holding the whole clip until 60 % of training, the first 6 frames from 90 % on
 #             (start={name:curriculum,hold:0.6,until:0.9}; ssc, seed 1, narrowed the starts before the policy
 #             held the upright frames, and RSI on the clip stood up from its late frames only from ~40 % on)
+#   reverse   reverse curriculum: starts from the last 25 % of the clip at first, the first start frame moved to
+#             frame 0 by 70 % of training (start=reverse; the RSI policy, seed 1, stood from frame 525 on and
+#             not from 500: it learned the clip's end and not the lift off the hip)
 #   ground    preprocessing: height=ground instead of balanced       authors  preprocessing: height=none
 #   mb48      PPO: 48 minibatches of 2048 samples (the paper's SB3 minibatch; ~12x the gradient steps), both stages
 #   fixedlr   PPO: fixed learning rate 3e-4 in the hard stage instead of KL-adaptive
@@ -31,6 +34,9 @@
 #   minibatch size: iterations / (N/4096), minibatches x (N/4096), read from the task configs; results go to
 #   <cell>_w<N>_seed<s> (the speed issue's larger-batch lever; N a multiple of 4096). WORLDS=8192, default cell, seed 1:
 #   never stood where 4096 worlds did (policies/README.md, 2026-12-21).
+# MPS=auto|on|off (auto): the cells under CUDA MPS where nvidia-cuda-mps-control is on PATH (standup/jobs/mps.py:
+#   side by side, their kernels share the card instead of taking turns; a daemon started here is stopped at the end,
+#   one already running is left alone: for several studies at once, `python -m standup.jobs.mps start` first).
 # RESULTS_ROOT (logs/study), TRAIN_ARGS / PLAY_ARGS / STAT_WORLDS pass through to reproduce.sh; DRY=1 prints
 # each cell's reproduce.sh command instead of running it.
 set -uo pipefail
@@ -63,6 +69,7 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args
     rsi)      echo "$CLIP|complete|start=whole||" ;;
     ssc)      echo "$CLIP|complete|start=curriculum||" ;;
     ssc_hold) echo "$CLIP|complete|start={name:curriculum,hold:0.6,until:0.9}||" ;;
+    reverse)  echo "$CLIP|complete|start=reverse||" ;;
     ground)   echo "${CLIP_GROUND:-clip_ground.npz}|complete|||" ;;
     authors)  echo "${CLIP_NONE:-clip_none.npz}|complete|||" ;;
     mb48)     echo "$CLIP|complete|||agent.num_mini_batches=48" ;;
@@ -70,18 +77,32 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args
     fric06)   echo "$CLIP|complete|||env.floor.friction=[0.6,0.005,0.0001]" ;;
     nohand)   echo "$CLIP|complete|||env.robot.visual_only=[left_hand_collision,right_hand_collision]" ;;
     track)    echo "$CLIP|ablation|||" ;;
-    *) echo "[study] unknown cell '$1' (known: default ablation paper rsi ssc ssc_hold ground authors mb48 fixedlr fric06 nohand track)" >&2
+    *) echo "[study] unknown cell '$1' (known: default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track)" >&2
        return 2 ;;
   esac
 }
+for c in $CELLS; do  # every cell known and its motion there before anything starts
+  spec=$(cell "$c") || exit 2
+  motion=${spec%%|*}
+  if [ "$motion" != default ] && [ ! -f "$motion" ]; then echo "[study] $c: CLIP=$motion not found" >&2; exit 2; fi
+done
+MPS_STARTED=""
+trap '[ -n "$MPS_STARTED" ] && python -m standup.jobs.mps stop' EXIT
+if [ -z "${DRY:-}" ] && [ "${MPS:-auto}" != off ]; then
+  case ${MPS:-auto} in auto|on) ;; *) echo "[study] MPS=$MPS: expected auto, on or off" >&2; exit 2 ;; esac
+  if state=$(python -m standup.jobs.mps start); then
+    echo "[study] CUDA MPS: $state"; [ "$state" = started ] && MPS_STARTED=1
+  elif [ "${MPS:-auto}" = on ]; then
+    exit 2
+  fi
+fi
 pids=()
 for c in $CELLS; do
-  spec=$(cell "$c") || exit 2
+  spec=$(cell "$c")
   IFS='|' read -r motion stages hard soft every <<< "$spec"
   # the scaled settings first, so that a cell's own setting of the same key (e.g. mb48's minibatches) wins
   hard="${SCALE_HARD:+$SCALE_HARD }$hard"; soft="${SCALE_SOFT:+$SCALE_SOFT }$soft"; every="${SCALE_EVERY:+$SCALE_EVERY }$every"
   hard=${hard% }; soft=${soft% }; every=${every% }
-  if [ "$motion" != default ] && [ ! -f "$motion" ]; then echo "[study] $c: CLIP=$motion not found" >&2; exit 2; fi
   for s in $SEEDS; do
     out="$ROOT/${c}${TAG}_seed$s"
     if [ -n "${DRY:-}" ]; then

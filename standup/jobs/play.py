@@ -15,12 +15,13 @@ from standup.eval.outputs import write_outputs
 from standup.paths import POLICIES
 from standup.sim import floor as floor_presets
 from standup.checkpoint import config_beside, latest_checkpoint, load_checkpoint
+from standup.run_dir import RUN_CONFIG
 
 DEFAULT_POLICY = POLICIES / "g1_soft_default.pt"
 
 
 def checkpoint_and_config(checkpoint: str | None) -> tuple[Path, Path]:
-    """Resolve a checkpoint (file, run folder, or None = shipped default) and the config.yaml beside it."""
+    """Resolve a checkpoint (file, run folder, or None = shipped default) and the run config beside it."""
     path = Path(checkpoint) if checkpoint else DEFAULT_POLICY
     if path.is_dir():
         path = latest_checkpoint(path)
@@ -29,7 +30,7 @@ def checkpoint_and_config(checkpoint: str | None) -> tuple[Path, Path]:
     cfg = config_beside(path)
     if cfg is not None:
         return path, cfg
-    raise FileNotFoundError(f"no config for {path}: expected {path.with_suffix('.yaml')} or {path.parent / 'config.yaml'}")
+    raise FileNotFoundError(f"no config for {path}: expected {path.with_suffix('.yaml')} or {path.parent / RUN_CONFIG}")
 
 
 def build_task(cfg_path: Path | None, overrides: dict, task_name: str = "g1_soft"):

@@ -44,6 +44,26 @@ def anneal_start_frames(env, end: int, until: float, hold: float = 0.0, term: st
 
 
 @register("curriculum")
+def anneal_first_frame(env, begin: float, until: float, hold: float = 0.0, term: str = "start_frame") -> int:
+    """Reverse start-state curriculum: event ``term`` draws its start frame from ``first_frame`` to the end of the
+    reference (its ``start_frames`` is -1); ``first_frame`` stays at fraction ``begin`` of the reference up to
+    training progress ``hold``, then goes linearly to frame 0 at progress ``until``, and stays there (start
+    frames over the whole reference). The policy first learns to stand from late frames, then from ever
+    earlier ones (the reverse of ``anneal_start_frames``, which keeps the first frames and drops the late ones).
+    ``begin``, ``until`` and ``hold``: tasks/mdp_tables.py START_REVERSE_BEGIN, START_REVERSE_UNTIL,
+    START_CURRICULUM_HOLD. Returns the first start frame."""
+    if not 0.0 <= hold < until <= 1.0:
+        raise ValueError(f"anneal_first_frame: hold={hold}, until={until} must satisfy 0 <= hold < until <= 1")
+    if not 0.0 <= begin < 1.0:
+        raise ValueError(f"anneal_first_frame: begin={begin} must be a fraction of the reference in [0, 1)")
+    frames = len(env.motion_qpos)
+    s = min(1.0, max(0.0, env.training_progress() - hold) / (until - hold))
+    value = int(round(begin * (frames - 1) * (1.0 - s)))
+    _set_event_param(env, term, "first_frame", value)
+    return value
+
+
+@register("curriculum")
 def widen_range(env, term: str, param: str, start: list[float], end: list[float]) -> float:
     """Event ``term``'s range parameter ``param`` = start + p (end - start), bound by bound (p: training
     progress), e.g. a floor time constant range [0.02, 0.1] at the start widening to [0.02, 0.2].
