@@ -16,6 +16,13 @@ def _set_event_param(env, term: str, param: str, value):
     mgr.set_term_cfg(term, dataclasses.replace(cfg, params={**cfg.params, param: value}))
 
 
+def _held_ramp(env, hold: float, until: float, name: str) -> float:
+    """0 up to training progress ``hold``, then linearly to 1 at ``until``, 1 after (the start-state schedules)."""
+    if not 0.0 <= hold < until <= 1.0:
+        raise ValueError(f"{name}: hold={hold}, until={until} must satisfy 0 <= hold < until <= 1")
+    return min(1.0, max(0.0, env.training_progress() - hold) / (until - hold))
+
+
 @register("curriculum")
 def linear_param(env, term: str, param: str, start: float, end: float) -> float:
     """Event ``term``'s parameter ``param`` = start + p (end - start) (paper: reset-noise curriculum)."""
@@ -32,12 +39,10 @@ def anneal_start_frames(env, end: int, until: float, hold: float = 0.0, term: st
     ``end`` frames (the paper's start) at progress ``until``, and stays there. ``end``, ``until`` and ``hold``
     come from the task table (``tasks/mdp_tables.py``: START_FRAMES_PAPER, START_CURRICULUM_UNTIL,
     START_CURRICULUM_HOLD), their one source."""
-    if not 0.0 <= hold < until <= 1.0:
-        raise ValueError(f"anneal_start_frames: hold={hold}, until={until} must satisfy 0 <= hold < until <= 1")
+    s = _held_ramp(env, hold, until, "anneal_start_frames")
     frames = len(env.motion_qpos)
     if not 1 <= end <= frames:
         raise ValueError(f"anneal_start_frames: end={end} must be in [1, {frames}] (reference frames)")
-    s = min(1.0, max(0.0, env.training_progress() - hold) / (until - hold))
     value = int(round(frames + s * (end - frames)))
     _set_event_param(env, term, "start_frames", value)
     return value
@@ -52,12 +57,10 @@ def anneal_first_frame(env, begin: float, until: float, hold: float = 0.0, term:
     earlier ones (the reverse of ``anneal_start_frames``, which keeps the first frames and drops the late ones).
     ``begin``, ``until`` and ``hold``: tasks/mdp_tables.py START_REVERSE_BEGIN, START_REVERSE_UNTIL,
     START_CURRICULUM_HOLD. Returns the first start frame."""
-    if not 0.0 <= hold < until <= 1.0:
-        raise ValueError(f"anneal_first_frame: hold={hold}, until={until} must satisfy 0 <= hold < until <= 1")
+    s = _held_ramp(env, hold, until, "anneal_first_frame")
     if not 0.0 <= begin < 1.0:
         raise ValueError(f"anneal_first_frame: begin={begin} must be a fraction of the reference in [0, 1)")
     frames = len(env.motion_qpos)
-    s = min(1.0, max(0.0, env.training_progress() - hold) / (until - hold))
     value = int(round(begin * (frames - 1) * (1.0 - s)))
     _set_event_param(env, term, "first_frame", value)
     return value
