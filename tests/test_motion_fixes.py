@@ -71,7 +71,7 @@ def test_lift_hands_bends_only_the_arm_of_a_hand_below_the_floor(model):
     q = np.tile(idx.fallen_qpos, (3, 1))
     q[1:, 2] -= 0.04  # frames 1, 2: the whole body 4 cm lower, both hands in the floor
     q[2, 7 + idx.joint_names.index("right_elbow_joint")] += 0.3
-    out, info = lift_hands(model, q)
+    out, info = lift_hands(model, q, fps=120.0)
     assert np.array_equal(out[0], q[0])  # frame 0 lies on the floor: nothing to fix
     assert info["right"]["frames"] == 2 and info["right"]["deepest_before"] < -0.03
     assert info["right"]["left_after"] < 1e-4 and info["left"]["left_after"] < 1e-4
@@ -84,7 +84,42 @@ def test_lift_hands_bends_only_the_arm_of_a_hand_below_the_floor(model):
     arm = sorted(arm)
     assert np.all(out[:, 7:][:, arm] >= idx.ctrl_low[arm]) and np.all(out[:, 7:][:, arm] <= idx.ctrl_high[arm])
     with pytest.raises(ValueError, match="no joint"):
-        lift_hands(model, q, joints=("shoulder_pitch", "wrist_bend"))
+        lift_hands(model, q, 120.0, joints=("shoulder_pitch", "wrist_bend"))
+    with pytest.raises(ValueError, match="carry_s"):
+        lift_hands(model, q, 120.0, carry_s=-0.1)
+
+
+def test_lift_hands_carries_the_change_over_and_fades_it_out(model):
+    """A hand that sinks into the floor over 10 frames and comes out again: the arm's change grows
+    with the depth, is kept (decayed) into the frames after the hand is out, never jumps, and is gone
+    within a few carry_s; carry_s=0 changes only the frames in the floor."""
+    from standup.motion.kinematics import hand_geoms, robot_collision_geoms
+    from standup.motion.authoring.retarget import lift_hands
+
+    geoms = robot_collision_geoms(model)
+    right = geoms[hand_geoms(model, geoms, "right")]
+    idx = RobotIndex.from_model(model)
+    fps, n = 100.0, 80
+    q = np.tile(idx.fallen_qpos, (n, 1))
+    sink = np.zeros(n)
+    sink[10:20] = 0.04 * np.sin(np.linspace(0, np.pi, 12)[1:-1])  # the whole body up to 4 cm lower
+    q[:, 2] -= sink
+    depth = floor_clearance(model, q, right).min(axis=1)
+    inside = np.flatnonzero(depth < -1e-5)
+    out, info = lift_hands(model, q, fps, carry_s=0.05)
+    arm = [7 + idx.joint_names.index(f"right_{j}_joint") for j in ("shoulder_pitch", "shoulder_roll",
+                                                                  "shoulder_yaw", "elbow")]
+    change = np.abs(out[:, arm] - q[:, arm]).max(axis=1)
+    assert floor_clearance(model, out, right).min() > -1e-4
+    assert info["right"]["frames"] == len(inside) and info["right"]["frames_changed"] > len(inside)
+    after = inside[-1] + 1
+    assert change[after] > 0.3 * change[inside].max()  # carried over the frame the clip's hand is out
+    assert change[after + 5] < change[after] * np.exp(-4 / (0.05 * fps))  # decays at exp(-1/(carry_s fps))
+    assert np.all(change[inside[-1] + 60:] == 0) and np.all(change[:inside[0]] == 0)
+    assert np.abs(np.diff(out[:, arm], axis=0)).max() < 0.1  # continuous: no frame-to-frame jump
+    only, info0 = lift_hands(model, q, fps, carry_s=0.0)
+    moved = np.flatnonzero(np.abs(only[:, arm] - q[:, arm]).max(axis=1) > 0)
+    assert np.array_equal(moved, inside) and info0["right"]["frames_changed"] == len(inside)
 
 
 @pytest.fixture(scope="module")
@@ -109,7 +144,12 @@ def test_real_clip_with_body_height_keeps_the_body_on_the_floor(real, real_body,
     lift = real[0].root_pos[hand_phase, 2] - motion.root_pos[hand_phase, 2]
     assert lift.max() > 0.15  # "ground" raised the body on the hand by this much more
     assert np.array_equal(motion.joint_pos[:, :15], real[0].joint_pos[:, :15])  # legs and waist untouched
-    assert np.abs(motion.joint_vel).max() < 2 * np.abs(real[0].joint_vel).max()  # the fix adds no jump
+    arm = [idx for idx, name in enumerate(motion.joint_names) if any(
+        name.endswith(f"_{j}_joint") for j in ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow"))]
+    # the fix adds no jump: from the clip's own angles in every frame (carry_s=0) the right arm swung at
+    # 10.8 rad/s around 4.57 s; the clip's own arms move at most 7.1 rad/s
+    assert np.abs(motion.joint_vel[:, arm]).max() < 1.1 * np.abs(real[0].joint_vel[:, arm]).max()
+    assert np.abs(motion.joint_vel).max() < 1.1 * np.abs(real[0].joint_vel).max()
 
 
 @needs_real

@@ -268,7 +268,7 @@ def read_bones_csv(path: str | Path, model: mujoco.MjModel | None = None, fps: f
     if height in ("body", "balanced"):
         from standup.motion.authoring.retarget import balance_com, lift_hands  # re-targeting fixes, only when asked
 
-        qpos, hands = lift_hands(model, qpos)
+        qpos, hands = lift_hands(model, qpos, rate)
     if height == "balanced":
         qpos, balance = balance_com(model, qpos, rate)
     after = clearance_summary(model, qpos, idx.foot_geoms)

@@ -5,10 +5,13 @@ A BONES-SEED clip retargeted to the G1 by a kinematic retargeter can push a hand
 of this model (the authors' clip: the right hand up to 0.176 m deep, 288 frames = 2.4 s, before the rise).
 A whole-body height correction that removes that penetration lifts everything else off the floor
 and leaves the reference standing on one hand. :func:`lift_hands` instead bends the arm: per frame
-and side, the arm joints (shoulder pitch, roll, yaw, elbow) take the smallest change (damped least
-squares from the clip's own angles, within the joint limits) that raises the hand's lowest point to
-the floor. Frames where the hand is above the floor are left untouched, so the fix is continuous:
-it starts and ends where the clip's own hand meets the floor.
+and side, the arm joints (shoulder pitch, roll, yaw, elbow) take a small change (damped least
+squares, within the joint limits) that raises the hand's lowest point to the floor. Each frame's
+solve starts from the previous frame's change, decayed with the time constant ``carry_s``, so the
+change is continuous in time: it starts where the clip's own hand meets the floor and fades out
+within a few ``carry_s`` after it leaves. (Started from the clip's own angles in every frame, the
+least-squares direction flips where the hand's lowest point moves between its geoms: the authors'
+clip then swung its right arm at up to 10.8 rad/s around 4.57 s, the clip's own right arm at most 3.6 rad/s.)
 
 A human rise uses momentum that a robot lagging its reference does not have. Where both feet alone
 touch the floor, :func:`balance_com` shifts the root horizontally, legs solved by IK onto the clip's
@@ -27,6 +30,7 @@ from standup.motion.kinematics import geom_lowest_z, hand_geoms, robot_collision
 
 ARM_JOINTS = ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow")  # moved to lift a hand
 SIDES = ("left", "right")
+FADED = 1e-4  # [rad] a carried arm change smaller than this is dropped (the arm back on the clip's angles)
 
 
 def _lowest(model, data, q, geoms) -> float:
@@ -59,19 +63,28 @@ def lift_hand(model: mujoco.MjModel, data: mujoco.MjData, q: np.ndarray, geoms: 
     return x, max(0.0, -_lowest(model, data, x, geoms))
 
 
-def lift_hands(model: mujoco.MjModel, qpos: np.ndarray, joints=ARM_JOINTS, tol: float = 1e-5
-               ) -> tuple[np.ndarray, dict]:
-    """Every frame of (T, nq) ``qpos`` with its hands out of the floor by their arm ``joints``.
+def lift_hands(model: mujoco.MjModel, qpos: np.ndarray, fps: float, joints=ARM_JOINTS, tol: float = 1e-5,
+               carry_s: float = 0.1) -> tuple[np.ndarray, dict]:
+    """Every frame of (T, nq) ``qpos`` at ``fps`` [Hz] with its hands out of the floor by their arm ``joints``.
 
-    A hand less than ``tol`` [m] below the floor counts as on it. Returns (qpos, info): info per side
-    has the lifted frame count, the deepest hand point before [m] (<= 0 where it went through), what
-    is left after (>= 0) and the largest change per joint [rad].
+    A hand less than ``tol`` [m] below the floor counts as on it. Frame by frame, the arm starts from the
+    clip's angles plus the previous frame's change times exp(-1 / (``carry_s`` fps)) and, where the hand is
+    then below the floor, takes the smallest further change that puts it on the floor (``carry_s`` = 0: each
+    frame from the clip's own angles). Returns (qpos, info): info per side has the frame count where the
+    clip's hand is below the floor, the deepest hand point before [m] (<= 0 where it went through), what is
+    left after (>= 0), the frames changed (those and the fade-out) and the largest change per joint [rad].
     """
     from standup.sim.scene import RobotIndex
+    if not (np.isfinite(fps) and fps > 0):
+        raise ValueError(f"lift_hands: fps must be positive, got {fps}")
+    if not (np.isfinite(carry_s) and carry_s >= 0):
+        raise ValueError(f"lift_hands: carry_s must be >= 0 [s], got {carry_s}")
     idx = RobotIndex.from_model(model)
     data = mujoco.MjData(model)
     geoms = robot_collision_geoms(model)
-    out = np.array(qpos, dtype=np.float64, copy=True)
+    clip = np.array(qpos, dtype=np.float64, copy=True)
+    out = clip.copy()
+    keep = float(np.exp(-1.0 / (carry_s * fps))) if carry_s > 0 else 0.0
     info = {}
     for side in SIDES:
         g = geoms[hand_geoms(model, geoms, side)]
@@ -81,17 +94,26 @@ def lift_hands(model: mujoco.MjModel, qpos: np.ndarray, joints=ARM_JOINTS, tol: 
             raise ValueError(f"lift_hands: the model has no joint(s) {missing}")
         jid = [idx.joint_names.index(n) for n in names]
         qadr = 7 + np.array(jid)
+        low, high = idx.ctrl_low[jid], idx.ctrl_high[jid]
         frames, deepest, left = 0, 0.0, 0.0
+        change = np.zeros(len(qadr))
         for i in range(len(out)):
-            depth = _lowest(model, data, out[i], g)
-            if depth > -tol:
+            depth = _lowest(model, data, clip[i], g)
+            if depth <= -tol:
+                frames, deepest = frames + 1, min(deepest, depth)
+            change *= keep
+            if depth > -tol and np.abs(change).max() < FADED:  # the clip's hand is out, the last change faded
+                change[:] = 0.0
                 continue
-            frames, deepest = frames + 1, min(deepest, depth)
-            out[i], rest = lift_hand(model, data, out[i], g, qadr, idx.ctrl_low[jid], idx.ctrl_high[jid], tol=tol)
-            left = max(left, rest)
-        change = np.abs(out[:, qadr] - np.asarray(qpos)[:, qadr]).max(axis=0)
+            out[i, qadr] = np.clip(clip[i, qadr] + change, low, high)
+            if _lowest(model, data, out[i], g) <= -tol:
+                out[i], rest = lift_hand(model, data, out[i], g, qadr, low, high, tol=tol)
+                left = max(left, rest)
+            change = out[i, qadr] - clip[i, qadr]
+        moved = np.abs(out[:, qadr] - clip[:, qadr])
         info[side] = {"frames": frames, "deepest_before": deepest, "left_after": left,
-                      "max_change": dict(zip(names, change.tolist()))}
+                      "frames_changed": int((moved.max(axis=1) > 0).sum()),
+                      "max_change": dict(zip(names, moved.max(axis=0).tolist()))}
     return out, info
 
 
