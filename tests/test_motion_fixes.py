@@ -146,10 +146,16 @@ def test_real_clip_with_body_height_keeps_the_body_on_the_floor(real, real_body,
     assert np.array_equal(motion.joint_pos[:, :15], real[0].joint_pos[:, :15])  # legs and waist untouched
     arm = [idx for idx, name in enumerate(motion.joint_names) if any(
         name.endswith(f"_{j}_joint") for j in ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow"))]
-    # the fix adds no jump: from the clip's own angles in every frame (carry_s=0) the right arm swung at
-    # 10.8 rad/s around 4.57 s; the clip's own arms move at most 7.1 rad/s
-    assert np.abs(motion.joint_vel[:, arm]).max() < 1.1 * np.abs(real[0].joint_vel[:, arm]).max()
-    assert np.abs(motion.joint_vel).max() < 1.1 * np.abs(real[0].joint_vel).max()
+    clip_arm = np.abs(real[0].joint_vel[:, arm]).max()  # the clip's own arms: at most 7.1 rad/s
+    # each frame from the clip's own angles (the default, hand_carry_s=0) the right arm swings at 10.8 rad/s
+    # around 4.57 s; carried from frame to frame the fix adds no jump
+    swing = np.abs(motion.joint_vel[:, arm]).max(axis=1)
+    assert swing.max() > 1.4 * clip_arm and 4.5 < swing.argmax() / motion.fps < 4.65
+    carried, info_c = read_bones_csv(REAL, model, height="body", hand_carry_s=0.1)
+    assert np.abs(carried.joint_vel[:, arm]).max() < 1.1 * clip_arm
+    assert np.abs(carried.joint_vel).max() < 1.1 * np.abs(real[0].joint_vel).max()
+    assert info_c["hands"]["right"]["left_after"] < 1e-4 and floor_clearance(model, carried.qpos).min() > -1e-4
+    assert np.array_equal(carried.joint_pos[:, :15], real[0].joint_pos[:, :15])
 
 
 @needs_real
@@ -199,6 +205,51 @@ def test_feet_balance_default_motion_vs_the_authors_clip(model, real_body):
     clip = feet_balance(real_body[0], model)
     assert clip["frames"] > 300 and clip["outside_s"] > 0.3 and clip["min_margin"] < -0.03
     assert 4.7 < clip["min_margin_at_s"] < 5.8
+
+
+def test_limb_support_of_a_stance_equals_the_feet_and_skips_a_lying_body(model):
+    """Standing on both feet, the limbs' support is the feet's (same hull, same margin); lying on the
+    floor (pelvis down) is not held up by limbs."""
+    from standup.motion.authoring.checks import feet_support, limb_support
+
+    idx = RobotIndex.from_model(model)
+    q = np.stack([idx.stand_qpos, idx.fallen_qpos])
+    feet, limbs = feet_support(model, q), limb_support(model, q)
+    assert limbs["limbs_only"].tolist() == [True, False] and np.isnan(limbs["margin"][1])
+    assert feet["margin"][0] > 0.02 and limbs["margin"][0] == pytest.approx(feet["margin"][0], abs=1e-9)
+    assert not limbs["hand_down"][0].any()  # standing: no hand down
+
+
+def test_capsule_floor_points_keep_only_the_end_near_the_floor():
+    """A capsule tilted 30 deg with its lower end's sphere on the floor: with ``touch`` only that end's
+    floor projection supports; without, both ends (the feet's flat capsules)."""
+    from standup.motion.authoring.checks import _capsule_floor_points
+
+    r, h, tilt = 0.03, 0.2, np.radians(30)
+    z = r + h * np.sin(tilt)  # centre height that puts the lower end's sphere on the floor
+    m = mujoco.MjModel.from_xml_string(
+        f"<mujoco><worldbody><geom type='capsule' size='{r} {h}' pos='0 0 {z}' "
+        f"euler='0 {90 - np.degrees(tilt)} 0'/></worldbody></mujoco>")
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    ends = [d.geom_xpos[0] + s * d.geom_xmat[0].reshape(3, 3)[:, 2] * h for s in (1, -1)]
+    low = min(ends, key=lambda e: e[2])
+    near = _capsule_floor_points(m, d, [0], touch=0.02)
+    assert len(near) == 1 and np.allclose(near[0], low[:2])
+    assert len(_capsule_floor_points(m, d, [0])) == 2
+
+
+@needs_real
+def test_limbs_balance_default_motion_vs_the_authors_clip(model):
+    """The default motion keeps its centre of mass over whatever limbs hold it up (outside for a few
+    frames at most); the authors' clip (balanced) leaves it up to 6.6 cm outside the right hand and foot
+    for 0.43 s around the lift off the hip (3.8-4.6 s), where the policies trained on it fall."""
+    from standup.motion.authoring.checks import limbs_balance
+
+    default = limbs_balance(load_motion("default", model), model)
+    assert default["frames"] > 300 and default["outside_s"] < 0.1 and default["min_margin"] > -0.01
+    clip = limbs_balance(read_bones_csv(REAL, model, height="balanced")[0], model)
+    assert clip["outside_s"] > 0.3 and clip["min_margin"] < -0.05 and 3.8 < clip["min_margin_at_s"] < 4.6
 
 
 # ---------------------------------------------------------------- centre of mass over both feet (height="balanced")

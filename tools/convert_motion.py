@@ -2,14 +2,15 @@
 """Convert a BONES-SEED G1 CSV into the project's motion .npz (preconditioned, with velocities).
 
     python tools/convert_motion.py in.csv out.npz [--fps 120] [--height ground|body|balanced|lift|constant|none]
-                                                  [--slow START END FACTOR]
+                                                  [--hand-carry S] [--slow START END FACTOR]
 
 Prints frames, duration, root height at start and end, the lowest body point over the motion
 before and after the height correction, the final foot clearance, the joint-limit clipping count,
 with ``--height body`` how far the arms moved to keep the hands out of the floor (``balanced``:
 also how far the root moved to put the centre of mass over both feet),
 what holds the corrected reference up (frames touching the floor with nothing, or the hands alone)
-and how long its centre of mass is outside the feet's support while only the feet touch.
+and how long its centre of mass is outside the feet's support while only the feet touch, and outside
+the limbs' support while the limbs alone hold the body up.
 ``--slow`` plays [START, END] [s] of the corrected clip FACTOR times slower
 (:func:`standup.motion.authoring.timing.slow_segment`), for example a fast rise.
 """
@@ -25,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from standup.motion import read_bones_csv  # noqa: E402
 from standup.motion.bones import HEIGHT_MODES, default_model  # noqa: E402
 from standup.motion.authoring.checks import (feet_balance, floor_slide, floor_support, format_balance,  # noqa: E402
-                                            format_slide, format_support)
+                                            format_limbs_balance, format_slide, format_support, limbs_balance)
 from standup.motion.authoring.retarget import format_balance_fix, format_lift  # noqa: E402
 from standup.motion.authoring.timing import slow_segment  # noqa: E402
 
@@ -60,6 +61,10 @@ def main(argv=None) -> int:
     ap.add_argument("out", type=Path)
     ap.add_argument("--fps", type=float, default=None, help="frame rate [Hz] (default: the time column, else 120)")
     ap.add_argument("--height", choices=HEIGHT_MODES, default="ground")
+    ap.add_argument("--hand-carry", type=float, default=0.0, metavar="S",
+                    help="--height body/balanced: carry the arm fix from frame to frame with time constant S [s] "
+                         "(0, default: each frame from the clip's angles, the shipped clip policies' reference; "
+                         "0.1 keeps the authors' clip's right arm from swinging at 10.8 rad/s at 4.57 s)")
     ap.add_argument("--root-pos-scale", type=float, default=0.01, help="file units -> m (default 0.01: cm)")
     ap.add_argument("--slow", type=float, nargs=3, metavar=("START", "END", "FACTOR"), default=None,
                     help="play [START, END] s FACTOR times slower (after the height correction)")
@@ -71,7 +76,7 @@ def main(argv=None) -> int:
     model = default_model()
     try:
         motion, info = read_bones_csv(args.csv, model, fps=args.fps, height=args.height,
-                                      root_pos_scale=args.root_pos_scale)
+                                      root_pos_scale=args.root_pos_scale, hand_carry_s=args.hand_carry)
         if args.slow is not None:
             before = motion.duration
             motion = slow_segment(motion, model, *args.slow)
@@ -94,6 +99,7 @@ def main(argv=None) -> int:
         print(f"warning: the reference rests on the hands alone for {support['longest_hands_only_s']:.2f} s: a hand "
               "below the floor set the height; --height body grounds the body and bends that arm onto the floor")
     print(format_balance(feet_balance(motion, model)))
+    print(format_limbs_balance(limbs_balance(motion, model)))
     print(format_slide(floor_slide(motion, model)))
     return 0
 

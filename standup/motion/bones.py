@@ -237,8 +237,11 @@ def clearance_summary(model: mujoco.MjModel, qpos: np.ndarray, foot_geoms) -> di
 
 def read_bones_csv(path: str | Path, model: mujoco.MjModel | None = None, fps: float | None = None,
                    root_pos_scale: float = ROOT_POS_SCALE, height: str = "ground", limit_margin_deg: float = 10.0,
-                   check_unit_heuristics: bool = True, align: bool = True) -> tuple[Motion, dict]:
-    """Load and precondition a BONES-SEED G1 CSV; returns (Motion, info) -- info holds the diagnostics [m]."""
+                   check_unit_heuristics: bool = True, align: bool = True, hand_carry_s: float = 0.0
+                   ) -> tuple[Motion, dict]:
+    """Load and precondition a BONES-SEED G1 CSV; returns (Motion, info) -- info holds the diagnostics [m].
+    ``hand_carry_s`` [s]: with ``height`` body or balanced, the arm fix carried from frame to frame
+    (:func:`standup.motion.authoring.retarget.lift_hands` ``carry_s``; 0: each frame from the clip's angles)."""
     from standup.sim.scene import RobotIndex
     path = Path(path)
     model = default_model() if model is None else model
@@ -268,13 +271,13 @@ def read_bones_csv(path: str | Path, model: mujoco.MjModel | None = None, fps: f
     if height in ("body", "balanced"):
         from standup.motion.authoring.retarget import balance_com, lift_hands  # re-targeting fixes, only when asked
 
-        qpos, hands = lift_hands(model, qpos, rate)
+        qpos, hands = lift_hands(model, qpos, rate, carry_s=hand_carry_s)
     if height == "balanced":
         qpos, balance = balance_com(model, qpos, rate)
     after = clearance_summary(model, qpos, idx.foot_geoms)
     info = {
         "file": str(path), "frames": len(qpos), "fps": rate, "duration": (len(qpos) - 1) / rate,
-        "joint_values_clipped": n_clipped, "height_mode": height,
+        "joint_values_clipped": n_clipped, "height_mode": height, "hand_carry_s": hand_carry_s,
         "min_clearance_before": before["min"], "min_clearance_frame_before": before["argmin"],
         "final_foot_clearance_before": before["final_foot"],
         "dz_min": float(dz.min()), "dz_max": float(dz.max()), "dz_first": float(dz[0]), "dz_last": float(dz[-1]),

@@ -207,12 +207,78 @@ def feet_support(model: mujoco.MjModel, qpos: np.ndarray, touch: float = 0.02) -
         d.qpos[:] = qpos[i]
         mujoco.mj_kinematics(model, d)
         mujoco.mj_comPos(model, d)
-        pts = []
-        for g in geoms[feet & near[i]]:
-            half = d.geom_xmat[g].reshape(3, 3)[:2, 2] * model.geom_size[g][1]
-            pts += [d.geom_xpos[g][:2] + half, d.geom_xpos[g][:2] - half]
+        pts = _capsule_floor_points(model, d, geoms[feet & near[i]])
         margin[i], normal[i] = hull_margin_normal(convex_hull(np.array(pts)), d.subtree_com[1][:2])
     return {"feet_only": feet_only, "foot_down": foot_down, "margin": margin, "normal": normal}
+
+
+TRUNK_BODIES = ("pelvis", "torso_link")  # a frame touching the floor with these lies or sits: not held up by limbs
+
+
+def _capsule_floor_points(model: mujoco.MjModel, data: mujoco.MjData, geoms, touch: float | None = None
+                          ) -> list[np.ndarray]:
+    """Floor projections (2,) of the axis ends of each capsule geom (the support a capsule gives): both
+    ends, or with ``touch`` [m] those whose sphere comes within ``touch`` of the floor (a shin on its knee
+    gives the knee end, not the ankle)."""
+    pts = []
+    for g in geoms:
+        axis = data.geom_xmat[g].reshape(3, 3)[:, 2] * model.geom_size[g][1]
+        for end in (data.geom_xpos[g] + axis, data.geom_xpos[g] - axis):
+            if touch is None or end[2] - model.geom_size[g][0] < touch:
+                pts.append(end[:2].copy())
+    return pts
+
+
+def limb_support(model: mujoco.MjModel, qpos: np.ndarray, touch: float = 0.02) -> dict:
+    """Per frame of (T, nq) ``qpos``: whether limbs alone hold the body up (something within ``touch`` [m]
+    of the floor, nothing of the pelvis or torso, and more than one foot by itself: a step on one foot is
+    dynamic), which hands touch, and for those frames the margin [m] of the centre of mass's floor
+    projection inside the convex hull of the touching geoms (their capsule ends within ``touch``; > 0 inside,
+    NaN elsewhere)
+    with the inward normal (T, 2) of the edge that sets it. :func:`feet_support` is the same over the
+    frames where the feet alone touch."""
+    from standup.sim.scene import RobotIndex
+    idx = RobotIndex.from_model(model)
+    geoms = robot_collision_geoms(model)
+    qpos = np.atleast_2d(qpos)
+    near = floor_clearance(model, qpos, geoms) < touch
+    body = model.geom_bodyid[geoms]
+    trunk = np.isin(body, [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in TRUNK_BODIES])
+    foot_down = np.stack([(near & (body == b)).any(axis=1) for b in idx.foot_bodies], axis=1)
+    one_foot = foot_down.sum(axis=1) == 1
+    single = one_foot & ~(near & ~np.isin(geoms, idx.foot_geoms)).any(axis=1)
+    limbs = near.any(axis=1) & ~near[:, trunk].any(axis=1) & ~single
+    hand_down = np.stack([(near & hand_geoms(model, geoms, side)).any(axis=1) for side in ("left", "right")], axis=1)
+    margin, normal = np.full(len(qpos), np.nan), np.zeros((len(qpos), 2))
+    d = mujoco.MjData(model)
+    for i in np.flatnonzero(limbs):
+        d.qpos[:] = qpos[i]
+        mujoco.mj_kinematics(model, d)
+        mujoco.mj_comPos(model, d)
+        hull = convex_hull(np.array(_capsule_floor_points(model, d, geoms[near[i]], touch)))
+        if len(hull) >= 3:
+            margin[i], normal[i] = hull_margin_normal(hull, d.subtree_com[1][:2])
+    return {"limbs_only": limbs, "foot_down": foot_down, "hand_down": hand_down, "margin": margin, "normal": normal}
+
+
+def limbs_balance(motion: Motion, model: mujoco.MjModel, touch: float = 0.02) -> dict:
+    """:func:`feet_balance` over the frames that limbs alone hold up (:func:`limb_support`): hands,
+    knees and feet, not the pelvis or torso, and not one foot by itself."""
+    sup = limb_support(model, motion.qpos, touch)
+    margin = sup["margin"][~np.isnan(sup["margin"])]
+    if not len(margin):
+        return {"frames": 0, "outside_s": 0.0, "min_margin": None, "min_margin_at_s": None}
+    worst = int(np.nanargmin(sup["margin"]))
+    return {"frames": len(margin), "outside_s": float((margin < 0).sum() / motion.fps),
+            "min_margin": float(sup["margin"][worst]), "min_margin_at_s": worst / motion.fps}
+
+
+def format_limbs_balance(rep: dict) -> str:
+    if not rep["frames"]:
+        return "balance on the limbs: no frame is held up by the limbs alone"
+    return (f"balance while the limbs alone hold the body up ({rep['frames']} frames; hands, knees, feet): the "
+            f"centre of mass is outside their support for {rep['outside_s']:.2f} s; smallest margin "
+            f"{rep['min_margin'] * 100:+.1f} cm (at {rep['min_margin_at_s']:.2f} s)")
 
 
 def feet_balance(motion: Motion, model: mujoco.MjModel, touch: float = 0.02) -> dict:

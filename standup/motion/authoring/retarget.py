@@ -6,12 +6,13 @@ of this model (the authors' clip: the right hand up to 0.176 m deep, 288 frames 
 A whole-body height correction that removes that penetration lifts everything else off the floor
 and leaves the reference standing on one hand. :func:`lift_hands` instead bends the arm: per frame
 and side, the arm joints (shoulder pitch, roll, yaw, elbow) take a small change (damped least
-squares, within the joint limits) that raises the hand's lowest point to the floor. Each frame's
-solve starts from the previous frame's change, decayed with the time constant ``carry_s``, so the
-change is continuous in time: it starts where the clip's own hand meets the floor and fades out
-within a few ``carry_s`` after it leaves. (Started from the clip's own angles in every frame, the
-least-squares direction flips where the hand's lowest point moves between its geoms: the authors'
-clip then swung its right arm at up to 10.8 rad/s around 4.57 s, the clip's own right arm at most 3.6 rad/s.)
+squares, within the joint limits) that raises the hand's lowest point to the floor. By default
+(``carry_s=0``, the reference the shipped clip policies were trained on) each frame's solve starts
+from the clip's own angles; where the hand's lowest point moves between its geoms the least-squares
+direction flips, and the authors' clip's right arm then swings at up to 10.8 rad/s around 4.57 s (the
+clip's own right arm: at most 3.6 rad/s). With ``carry_s`` > 0 each frame's solve starts from the
+previous frame's change, decayed with that time constant, so the change is continuous in time: it
+starts where the clip's own hand meets the floor and fades out within a few ``carry_s`` after it leaves.
 
 A human rise uses momentum that a robot lagging its reference does not have. Where both feet alone
 touch the floor, :func:`balance_com` shifts the root horizontally, legs solved by IK onto the clip's
@@ -64,7 +65,7 @@ def lift_hand(model: mujoco.MjModel, data: mujoco.MjData, q: np.ndarray, geoms: 
 
 
 def lift_hands(model: mujoco.MjModel, qpos: np.ndarray, fps: float, joints=ARM_JOINTS, tol: float = 1e-5,
-               carry_s: float = 0.1) -> tuple[np.ndarray, dict]:
+               carry_s: float = 0.0) -> tuple[np.ndarray, dict]:
     """Every frame of (T, nq) ``qpos`` at ``fps`` [Hz] with its hands out of the floor by their arm ``joints``.
 
     A hand less than ``tol`` [m] below the floor counts as on it. Frame by frame, the arm starts from the
