@@ -166,8 +166,21 @@ def test_convert_tool_reports_the_lifted_hands(tmp_path, real_body):
     assert res.returncode == 0, res.stderr
     assert "height=body" in res.stdout and "right hand below the floor in" in res.stdout
     assert "the hands alone in 0 frames" in res.stdout and "warning" not in res.stdout
-    assert "balance while only the feet touch" in res.stdout
+    assert "balance while only the feet touch" in res.stdout and "balance while the limbs alone" in res.stdout
     assert np.array_equal(Motion.load(out).qpos, real_body[0].qpos)
+
+
+@needs_real
+def test_convert_tool_carries_the_arm_fix_over_on_request(tmp_path, model):
+    tool = [sys.executable, str(ROOT / "tools" / "convert_motion.py"), str(REAL)]
+    res = subprocess.run([*tool, str(tmp_path / "c.npz"), "--height", "body", "--hand-carry", "0.1"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    want = read_bones_csv(REAL, model, height="body", hand_carry_s=0.1)[0]
+    assert np.array_equal(Motion.load(tmp_path / "c.npz").qpos, want.qpos)
+    bad = subprocess.run([*tool, str(tmp_path / "d.npz"), "--height", "body", "--hand-carry", "-1"],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "carry_s must be >= 0" in bad.stderr and not (tmp_path / "d.npz").exists()
 
 
 def test_height_correction_is_for_csv_motions_only(tmp_path, model):

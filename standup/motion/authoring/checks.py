@@ -233,10 +233,9 @@ def limb_support(model: mujoco.MjModel, qpos: np.ndarray, touch: float = 0.02) -
     """Per frame of (T, nq) ``qpos``: whether limbs alone hold the body up (something within ``touch`` [m]
     of the floor, nothing of the pelvis or torso, and more than one foot by itself: a step on one foot is
     dynamic), which hands touch, and for those frames the margin [m] of the centre of mass's floor
-    projection inside the convex hull of the touching geoms (their capsule ends within ``touch``; > 0 inside,
-    NaN elsewhere)
-    with the inward normal (T, 2) of the edge that sets it. :func:`feet_support` is the same over the
-    frames where the feet alone touch."""
+    projection inside the convex hull of the touching geoms (their capsule ends within ``touch``; > 0
+    inside, NaN elsewhere) with the inward normal (T, 2) of the edge that sets it. :func:`feet_support` is
+    the same over the frames where the feet alone touch."""
     from standup.sim.scene import RobotIndex
     idx = RobotIndex.from_model(model)
     geoms = robot_collision_geoms(model)
