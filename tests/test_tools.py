@@ -235,6 +235,12 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
     bad = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="nope"), capture_output=True,
                          text=True, timeout=60)
     assert bad.returncode == 2 and "unknown cell 'nope'" in bad.stderr
+    known = bad.stderr.split("(known: ")[1].split(")")[0].split()  # the list the message names is the cells there are
+    assert {"default", "paper", "rsi", "reverse", "nohand", "track"} <= set(known)
+    every = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, capture_output=True, text=True, timeout=60,
+                           env=dict(env, CELLS=" ".join(known), SEEDS="1", CLIP_GROUND=str(clip), CLIP_NONE=str(clip)))
+    assert every.returncode == 0, every.stderr
+    assert [line.split("RESULTS=logs/study/")[1].split("_seed1")[0] for line in every.stdout.splitlines()] == known
     missing = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="paper", CLIP="/no/clip.npz"),
                              capture_output=True, text=True, timeout=60)
     assert missing.returncode == 2 and "not found" in missing.stderr

@@ -61,6 +61,7 @@ PY
 ) || exit 2
   SCALE_EVERY=${SCALE_EVERY//,/ }; TAG="_w$WORLDS"
 fi
+KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track"  # the cells below
 cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args>|<every-stage args>"
   case $1 in
     default)  echo "default|complete|||" ;;
@@ -77,7 +78,7 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args
     fric06)   echo "$CLIP|complete|||env.floor.friction=[0.6,0.005,0.0001]" ;;
     nohand)   echo "$CLIP|complete|||env.robot.visual_only=[left_hand_collision,right_hand_collision]" ;;
     track)    echo "$CLIP|ablation|||" ;;
-    *) echo "[study] unknown cell '$1' (known: default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track)" >&2
+    *) echo "[study] unknown cell '$1' (known: $KNOWN)" >&2
        return 2 ;;
   esac
 }
