@@ -263,13 +263,7 @@ def limb_support(model: mujoco.MjModel, qpos: np.ndarray, touch: float = 0.02) -
 def limbs_balance(motion: Motion, model: mujoco.MjModel, touch: float = 0.02) -> dict:
     """:func:`feet_balance` over the frames that limbs alone hold up (:func:`limb_support`): hands,
     knees and feet, not the pelvis or torso, and not one foot by itself."""
-    sup = limb_support(model, motion.qpos, touch)
-    margin = sup["margin"][~np.isnan(sup["margin"])]
-    if not len(margin):
-        return {"frames": 0, "outside_s": 0.0, "min_margin": None, "min_margin_at_s": None}
-    worst = int(np.nanargmin(sup["margin"]))
-    return {"frames": len(margin), "outside_s": float((margin < 0).sum() / motion.fps),
-            "min_margin": float(sup["margin"][worst]), "min_margin_at_s": worst / motion.fps}
+    return _balance_summary(limb_support(model, motion.qpos, touch)["margin"], motion.fps)
 
 
 def format_limbs_balance(rep: dict) -> str:
@@ -289,13 +283,18 @@ def feet_balance(motion: Motion, model: mujoco.MjModel, touch: float = 0.02) -> 
     Returns the frame count, the seconds with the centre of mass outside the support, the smallest
     margin and its time [s] (None without such frames).
     """
-    sup = feet_support(model, motion.qpos, touch)
-    margin = sup["margin"][sup["feet_only"]]
-    if not len(margin):
+    return _balance_summary(feet_support(model, motion.qpos, touch)["margin"], motion.fps)
+
+
+def _balance_summary(margin: np.ndarray, fps: float) -> dict:
+    """The frame count, seconds outside (margin < 0), smallest margin [m] and its time [s] of the frames
+    where (T,) ``margin`` is not NaN (None without such frames)."""
+    counted = margin[~np.isnan(margin)]
+    if not len(counted):
         return {"frames": 0, "outside_s": 0.0, "min_margin": None, "min_margin_at_s": None}
-    worst = int(np.nanargmin(sup["margin"]))
-    return {"frames": len(margin), "outside_s": float((margin < 0).sum() / motion.fps),
-            "min_margin": float(sup["margin"][worst]), "min_margin_at_s": worst / motion.fps}
+    worst = int(np.nanargmin(margin))
+    return {"frames": len(counted), "outside_s": float((counted < 0).sum() / fps),
+            "min_margin": float(margin[worst]), "min_margin_at_s": worst / fps}
 
 
 def format_balance(rep: dict) -> str:
