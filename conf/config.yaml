@@ -8,6 +8,7 @@ defaults:
 
 motion: default          # "default", a shipped motion name, or a path to a BONES-SEED .csv / .npz
                          # env.motion_height=body|balanced|lift|constant|none changes a .csv motion's height correction
+                         # (env.motion_hand_carry=S: its arm fix carried over S seconds; motions/README.md)
 obs: null                # null: the task's observation; proprio: what a real G1 measures (actor) + privileged critic
 start: null              # null: the task's start states; paper (first 6 frames) | whole (any frame) | curriculum
                          # (whole -> first 6 by 70 % of training) | reverse (last 25 % -> whole by 70 %):

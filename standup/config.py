@@ -69,6 +69,8 @@ class EnvCfg(ManagerBasedRLEnvCfg):
 
     motion: str = "default"  # "default", a shipped motion name, or a path to a BONES-SEED .csv / .npz
     motion_height: str = "ground"  # a .csv motion's height correction: ground|body|balanced|lift|constant|none
+    motion_hand_carry: float = 0.0  # [s] with height body|balanced, the arm fix carried from frame to frame (0: each
+    #                                 frame from the clip's angles, the shipped clip policies' reference)
     action_scale: float = 0.25  # q_cmd = q_ref + s_a a
     stand_time: float = 2.0  # standing interval after the reference ends [s]
     # Which reference frame r_t is scored against (decided against the authors' eval.py):

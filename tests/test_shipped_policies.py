@@ -46,6 +46,7 @@ def test_default_play_is_the_shipped_soft_policy_and_it_stands(tmp_path):
     assert abs(k["final_pelvis_height_m"] - STAND_HEIGHT) < 0.03, k["final_pelvis_height_m"]
     assert k["final_uprightness"] > 0.98 and k["completion_rate"] == 1.0 and k["success_rate"] == 1.0
     assert k["max_penetration_mm"] > 10  # the soft floor really yields under the robot
+    assert m["reference_vs_training"] == "same"  # the checkpoint's record of its reference (motion.provenance)
 
 
 def test_shipped_default_pair_observes_the_last_action_without_delay():
@@ -117,3 +118,32 @@ def test_clip_policy_stands_on_the_authors_clip(tmp_path):
     k = m["metrics"]
     assert abs(k["final_pelvis_height_m"] - STAND_HEIGHT) < 0.03, k["final_pelvis_height_m"]
     assert k["final_uprightness"] > 0.98 and k["completion_rate"] == 1.0 and k["success_rate"] == 1.0
+    assert m["reference_vs_training"] == "same"
+
+
+@pytest.mark.parametrize("name", ["g1_hard_default", "g1_soft_default", "ablation_track_only_soft",
+                                  "bones_bal_rsi_g1_hard", "bones_bal_rsi_g1_soft"])
+def test_shipped_policies_record_the_reference_they_track(name, model):
+    """Each shipped checkpoint keeps its reference's record: the default motion, or the authors' clip read with
+    height=balanced and the arm fix solved frame by frame (hand_carry_s 0), which the carried fix is not."""
+    import torch
+
+    from standup.motion import load_motion, provenance
+    from standup.paths import SHARED_REFERENCE
+
+    saved = torch.load(POLICIES / f"{name}.pt", map_location="cpu", weights_only=True)
+    record = provenance.recorded(saved)
+    if not name.startswith("bones"):
+        assert record["preprocessing"]["height"] == "ground"
+        assert provenance.check(saved, load_motion("default", model)) == []
+        assert provenance.check(saved, load_motion("roll_standup", model))  # another motion is named
+        return
+    clip = SHARED_REFERENCE / "stand_up_lying_R_002__A475_new.csv"
+    if not clip.is_file():
+        pytest.skip(f"{clip} not present (the BONES-SEED licence keeps it out of the project)")
+    assert record["preprocessing"]["height"] == "balanced" and record["preprocessing"]["hand_carry_s"] == 0.0
+    carried = load_motion(str(clip), model, height="balanced", hand_carry_s=0.1)
+    assert provenance.check(saved, carried) == ["hand_carry_s: 0.0 there, 0.1 here"]
+    carried.preprocessing["hand_carry_s"] = 0.0  # the same settings claimed: the arm's swing still shows
+    (d,) = provenance.check(saved, carried)
+    assert d.startswith("qpos column") and int(d.split()[2]) >= 7 + 22, d  # a right-arm joint

@@ -42,6 +42,15 @@ def test_train_logs_checkpoints_and_resumes(tmp_path):
 
     ck1 = torch.load(run / "model_1.pt", weights_only=False)
     assert ck1["iter"] == 1 and ck1["infos"]["env_state"]["common_step_counter"] == 12
+    # the checkpoint keeps which reference it tracks: the default motion's record, which a changed one fails
+    from standup.motion import load_motion, provenance
+    from standup.motion.bones import default_model
+
+    motion = load_motion("default", default_model())
+    assert ck1["infos"]["env_state"]["motion"]["preprocessing"]["height"] == "ground"
+    assert provenance.check(ck1, motion) == []
+    motion.qpos[:, 7] += 0.01
+    assert provenance.check(ck1, motion) and "qpos column 7" in provenance.check(ck1, motion)[0]
 
     # resume repeats neither the task nor its overrides: they come from the run's config.yaml
     out = train("device=cpu", "logger=jsonl", "agent.max_iterations=3", f"resume={run}")
@@ -60,6 +69,7 @@ def test_soft_finetune_starts_from_a_checkpoint_with_curriculum(tmp_path):
     soft = tmp_path / "soft"
     out = train(*COMMON, "task=g1_soft", "agent.max_iterations=2", f"checkpoint_dir={soft}", f"init_checkpoint={base}")
     assert "initialised from" in out and "floor=soft" in out
+    assert "another reference" not in out  # the same motion in both stages
     a = torch.load(base / "model_0.pt", weights_only=False)["actor_state_dict"]
     b = torch.load(soft / "model_1.pt", weights_only=False)["actor_state_dict"]
     # normaliser statistics carried over and then updated by the fine-tuning run

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from standup.checkpoint import load_checkpoint
 from standup.deploy import spec as S
 
 ONNX_OPSET = 18
@@ -95,12 +96,18 @@ def export(checkpoint: str | Path | None, out: str | Path | None = None, overrid
     ckpt, cfg_path = checkpoint_and_config(None if checkpoint is None else str(checkpoint))
     task = build_task(cfg_path, dict(overrides or {}))
     model = build_robot_model(task.env.floor, task.env.robot)  # the scene the policy was trained in
-    motion = load_motion(task.env.motion, model, height=task.env.motion_height)
+    motion = load_motion(task.env.motion, model, height=task.env.motion_height, hand_carry_s=task.env.motion_hand_carry)
     actor = load_actor(ckpt, task.agent)
+    from standup.jobs.play import reference_check
+
+    reference = reference_check(load_checkpoint(ckpt), motion)
+    if reference.startswith("differs"):
+        print(f"[export] warning: {ckpt} was trained on another reference ({reference}); the exported reference is "
+              "not the one it tracks", flush=True)
     out = Path(out) if out else ckpt.parent / f"{ckpt.stem}_export"
     out.mkdir(parents=True, exist_ok=True)
     source = {"checkpoint": ckpt.name, "checkpoint_sha256": S.sha256(ckpt), "iteration": actor.iteration,
-              "config": cfg_path.name}
+              "config": cfg_path.name, "reference_vs_training": reference}
     spec = S.make_spec(task, model, motion, resolve_motion_path(task.env.motion), actor.obs_dim,
                        int(actor.mlp[-1].out_features), source)
     write_networks(actor, out)

@@ -39,7 +39,7 @@ def reference_motion(spec: dict, model: mujoco.MjModel, motion: str | None = Non
         raise MotionMismatch(f"{path} is not the motion this policy was trained on (sha256 differs from "
                              f"policy.json's {ref['sha256'][:12]}…): give --motion <the training file>, or "
                              "--motion <this file> to run on it anyway")
-    m = load_motion(str(path), model, height=ref.get("height", "ground"))
+    m = load_motion(str(path), model, height=ref.get("height", "ground"), hand_carry_s=ref.get("hand_carry_s", 0.0))
     if not given and (m.num_frames != ref["frames"] or not math.isclose(m.fps, ref["fps"])):
         raise MotionMismatch(f"{path}: {m.num_frames} frames at {m.fps} fps, policy.json says "
                              f"{ref['frames']} at {ref['fps']}")

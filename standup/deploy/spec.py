@@ -80,7 +80,8 @@ def make_spec(task, model: mujoco.MjModel, motion, motion_file: Path, obs_size: 
                         "critic": "not exported" if "critic" in env.observations else "none (the actor's input)"},
         "reference": {"spec": str(env.motion), "file": motion_file.name, "sha256": sha256(motion_file),
                       "frames": motion.num_frames, "fps": float(motion.fps), "duration_s": float(motion.duration),
-                      "height": str(env.motion_height), "start_frame": 0},
+                      "height": str(env.motion_height), "hand_carry_s": float(env.motion_hand_carry),
+                      "preprocessing": dict(motion.preprocessing), "start_frame": 0},
         "task": {"name": task.task_name, "floor": _plain(env.floor), "stand_time_s": float(env.stand_time),
                  "termination_pelvis_height_m": [term.params.get("min_height", -0.1), term.params.get("max_height", 1.8)]
                  if term is not None else None},

@@ -25,7 +25,7 @@ MOTION, JOINT_POS = "motion", "joint_pos"  # the names of the command and action
 
 def command_terms(cfg: EnvCfg) -> dict[str, CommandTermCfg]:
     gate = cfg.phase_gate
-    params = dict(motion=cfg.motion, height=cfg.motion_height, root_velocity=cfg.ref_root_velocity,
+    params = dict(motion=cfg.motion, height=cfg.motion_height, hand_carry_s=cfg.motion_hand_carry, root_velocity=cfg.ref_root_velocity,
                   hold_time_s=cfg.stand_time, update_after="reward" if cfg.reward_frame == "commanded" else "step",
                   gate_start=gate.start, gate_span=gate.span, gate_track_drop=gate.track_drop)
     return {MOTION: CommandTermCfg("reference_motion", params)}
@@ -85,3 +85,11 @@ class StandUpEnv(ManagerBasedRLEnv):
     def stand_qpos(self) -> torch.Tensor:
         """q_stand: the robot's ``stand`` keyframe (h_stand = its root height)."""
         return torch.as_tensor(self.robot.stand_qpos, dtype=torch.float32, device=self.device)
+
+    # -- checkpoints: the training counters and which reference the policy tracks ------------------
+    def state_dict(self) -> dict:
+        """The generic env's counters plus the reference's record (:mod:`standup.motion.provenance`), which
+        play, export and a fine-tune compare with the reference they build."""
+        from standup.motion.provenance import signature
+
+        return {**super().state_dict(), "motion": signature(self.motion)}

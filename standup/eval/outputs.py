@@ -7,11 +7,11 @@ from pathlib import Path
 
 
 def write_outputs(mj_model, r, out: Path, video: bool, snapshots: int, save_rollout: bool = True, plots: bool = True,
-                  actions: str = "deterministic"):
+                  actions: str = "deterministic", extra: dict | None = None):
     from standup.eval import metrics as M
 
     out.mkdir(parents=True, exist_ok=True)
-    met = {**M.compute_metrics(r), "actions": actions}
+    met = {**M.compute_metrics(r), "actions": actions, **(extra or {})}
     M.write_metrics_json(met, out / "metrics.json")
     written = [out / "metrics.json"]
     if save_rollout:

@@ -83,6 +83,17 @@ def set_reset_noise(task, noise_q: float, noise_qd: float, start_frames: int, fi
     task.env.curriculum = {}
 
 
+def reference_check(saved: dict | None, motion) -> str:
+    """metrics.json's ``reference_vs_training``: "same", "differs: <what>", "not recorded" (a checkpoint from
+    before the record was kept) or "no policy" (checkpoint=none); :mod:`standup.motion.provenance`."""
+    from standup.motion import provenance
+
+    if saved is None:
+        return "no policy"
+    diffs = provenance.check(saved, motion)
+    return "not recorded" if diffs is None else ("differs: " + "; ".join(diffs) if diffs else "same")
+
+
 def load_policy(env, task, saved: dict):
     """The inference policy of a checkpoint dict (read weights-only by :func:`load_checkpoint`)."""
     from standup.jobs.training import StandUpRunner, rsl_rl_cfg
@@ -154,6 +165,10 @@ def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", nois
     torch.manual_seed(int(seed))
     env = StandUpEnv(task.env, num_envs=int(num_envs), device=device)
     policy = zero_policy(env.num_actions) if saved is None else load_policy(env, task, saved)
+    reference = reference_check(saved, env.motion)
+    if reference.startswith("differs"):
+        print(f"[play] warning: {ckpt} was trained on another reference ({reference}); give the motion and the "
+              "preprocessing it was trained with (env.motion, env.motion_height, env.motion_hand_carry)", flush=True)
     if stochastic:  # actions sampled as in training (mean + exploration noise), not the mean action
         mean_policy = policy
         policy = lambda obs: mean_policy(obs, stochastic_output=True)
@@ -164,7 +179,7 @@ def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", nois
     if save_rollout is None:  # a many-world rollout is large (T x N x 36 floats): keep only its metrics
         save_rollout = r.num_worlds <= 16
     met, written = write_outputs(env.mj_model, r, out, video=video, snapshots=snapshots, save_rollout=save_rollout, plots=plots,
-                                 actions=actions)
+                                 actions=actions, extra={"reference_vs_training": reference})
     print(json.dumps({"metrics": met.get("metrics"), "summary": met.get("summary")}, indent=1, default=str))
     print("[play] wrote " + ", ".join(str(p) for p in written), flush=True)
     return met

@@ -9,8 +9,10 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from standup.checkpoint import config_beside, latest_checkpoint, latest_readable_checkpoint, remove_stale_temporaries
+from standup.checkpoint import (config_beside, latest_checkpoint, latest_readable_checkpoint, load_checkpoint,
+                                remove_stale_temporaries)
 from standup.config import TaskCfg
+from standup.motion import provenance
 from standup.paths import POLICIES
 from standup.run_dir import RUN_CONFIG, choose_log_dir
 from standup.jobs.training import StandUpRunner, dist_info, rsl_rl_cfg
@@ -198,6 +200,8 @@ def run(cfg: DictConfig) -> Path:
             print(f"[standup] initialised from {init}", flush=True)
             for d in observation_differences(init, task):
                 print(f"[standup] warning: {init} was trained with another observation: {d}", flush=True)
+            for d in provenance.check(load_checkpoint(init), env.motion) or []:
+                print(f"[standup] warning: {init} was trained on another reference: {d}", flush=True)
     remaining = agent.max_iterations - runner.current_learning_iteration
     t0 = time.time()
     if remaining > 0:

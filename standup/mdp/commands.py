@@ -31,8 +31,8 @@ class ReferenceMotion:
 
     gate_names = ("stand", "track")
 
-    def __init__(self, env, motion: str = "default", height: str = "ground", root_velocity: str = "finite_difference",
-                 hold_time_s: float = 2.0, update_after: str = "step", gate_start: float = 0.65,
+    def __init__(self, env, motion: str = "default", height: str = "ground", hand_carry_s: float = 0.0,
+                 root_velocity: str = "finite_difference", hold_time_s: float = 2.0, update_after: str = "step", gate_start: float = 0.65,
                  gate_span: float = 0.35, gate_track_drop: float = 0.5):
         if root_velocity not in ROOT_VELOCITY:
             raise ValueError(f"reference_motion: root_velocity must be one of {ROOT_VELOCITY}, got {root_velocity!r}")
@@ -41,7 +41,7 @@ class ReferenceMotion:
         self.env = env
         self.update_after = update_after
         self.gate_params = (gate_start, gate_span, gate_track_drop)
-        self.motion = load_motion(motion, env.mj_model, height=height)
+        self.motion = load_motion(motion, env.mj_model, height=height, hand_carry_s=float(hand_carry_s))
         dev, f32 = env.device, torch.float32
         self.motion_qpos = torch.as_tensor(self.motion.qpos, dtype=f32, device=dev)
         self.motion_qvel = torch.as_tensor(self.motion.qvel, dtype=f32, device=dev)

@@ -56,10 +56,12 @@ def load_motion(spec: str, model: mujoco.MjModel | None = None, **csv_kwargs) ->
     path = resolve_motion_path(spec)
     if path.suffix.lower() == ".csv":
         return load_bones_csv(path, model, **csv_kwargs)
-    height = csv_kwargs.get("height", "ground")
-    if height != "ground":
-        raise MotionFormatError(f"{path}: height={height!r} corrects a .csv clip while it is read; an .npz is stored "
-                                "corrected (write it with tools/convert_motion.py --height ...) and is used as it is")
+    height, carry = csv_kwargs.get("height", "ground"), float(csv_kwargs.get("hand_carry_s", 0.0))
+    if height != "ground" or carry != 0.0:
+        what = f"height={height!r}" if height != "ground" else f"hand_carry_s={carry:g}"
+        raise MotionFormatError(f"{path}: {what} corrects a .csv clip while it is read; an .npz is stored corrected "
+                                "(write it with tools/convert_motion.py --height ... --hand-carry ...) and is used as "
+                                "it is")
     motion = Motion.load(path)
     if model is not None:
         from standup.sim.scene import RobotIndex

@@ -287,7 +287,17 @@ def read_bones_csv(path: str | Path, model: mujoco.MjModel | None = None, fps: f
     }
     source = (f"{path.name} (BONES-SEED csv; aligned to 'fallen'; height={height}: "
               f"dz {dz.min():+.3f}..{dz.max():+.3f} m, lowest point {before['min']:+.3f} -> {after['min']:+.3f} m)")
-    return Motion.from_qpos(model, qpos, rate, source, idx.joint_names), info
+    prep = {"from": path.name, "sha256": file_sha256(path), "reader": "bones_csv", "fps": rate,
+            "root_pos_scale": root_pos_scale, "limit_margin_deg": limit_margin_deg, "align": bool(align),
+            "height": height, "hand_carry_s": float(hand_carry_s)}
+    return Motion.from_qpos(model, qpos, rate, source, idx.joint_names, prep), info
+
+
+def file_sha256(path: str | Path, digits: int = 16) -> str:
+    """The first ``digits`` hex digits of a file's SHA-256: which source a motion was made from."""
+    import hashlib
+
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:digits]
 
 
 def load_bones_csv(path: str | Path, model: mujoco.MjModel | None = None, **kwargs) -> Motion:

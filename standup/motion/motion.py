@@ -8,6 +8,7 @@ velocities [rad/s]. ``fps`` [Hz] is the frame rate; frame ``i`` is at time ``i /
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -33,12 +34,16 @@ class Motion:
     fps: float
     source: str = ""
     joint_names: tuple[str, ...] = field(default_factory=tuple)  # MJCF order, one per hinge (may be empty)
+    # how the file was made from its source (e.g. a .csv's height correction and arm-fix carry): plain
+    # JSON values, kept in the .npz and recorded with a policy trained on it (standup.motion.provenance)
+    preprocessing: dict = field(default_factory=dict)
 
     def __post_init__(self):
         self.qpos = np.ascontiguousarray(self.qpos, dtype=np.float64)
         self.qvel = np.ascontiguousarray(self.qvel, dtype=np.float64)
         self.fps = float(self.fps)
         self.joint_names = tuple(str(n) for n in self.joint_names)
+        self.preprocessing = dict(self.preprocessing)
         problem = validate_arrays(self.qpos, self.qvel, self.fps, self.joint_names)
         if problem:
             raise MotionFormatError(f"motion {self.source or '<unnamed>'}: {problem}")
@@ -75,19 +80,21 @@ class Motion:
 
     @staticmethod
     def from_qpos(model: mujoco.MjModel, qpos: np.ndarray, fps: float, source: str = "",
-                  joint_names=()) -> "Motion":
+                  joint_names=(), preprocessing: dict | None = None) -> "Motion":
         """Build a Motion from positions only; velocities by finite differences (see kinematics)."""
         qpos = np.array(qpos, dtype=np.float64)
         qpos[:, 3:7] = quat_normalize(qpos[:, 3:7])
-        return Motion(qpos, finite_difference_qvel(model, qpos, fps), fps, source, tuple(joint_names))
+        return Motion(qpos, finite_difference_qvel(model, qpos, fps), fps, source, tuple(joint_names),
+                      dict(preprocessing or {}))
 
     def save(self, path: str | Path) -> Path:
-        """Write a compressed npz with qpos, qvel, fps, source, joint_names."""
+        """Write a compressed npz with qpos, qvel, fps, source, joint_names, preprocessing (a JSON string)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         with open(path, "wb") as f:  # np.savez would append .npz to other suffixes
             np.savez_compressed(f, qpos=self.qpos, qvel=self.qvel, fps=np.float64(self.fps),
-                                source=np.str_(self.source), joint_names=np.array(self.joint_names, dtype=np.str_))
+                                source=np.str_(self.source), joint_names=np.array(self.joint_names, dtype=np.str_),
+                                preprocessing=np.str_(json.dumps(self.preprocessing, sort_keys=True)))
         return path
 
     @staticmethod
@@ -112,7 +119,15 @@ class Motion:
         problem = validate_arrays(data["qpos"], data["qvel"], float(fps), names)
         if problem:
             raise MotionFormatError(f"{path}: {problem}")
-        return Motion(data["qpos"], data["qvel"], float(fps), source, names)
+        prep = {}
+        if "preprocessing" in data:  # absent in files written before it was kept
+            try:
+                prep = json.loads(str(data["preprocessing"]))
+            except json.JSONDecodeError as e:
+                raise MotionFormatError(f"{path}: 'preprocessing' is not JSON ({e})") from e
+            if not isinstance(prep, dict):
+                raise MotionFormatError(f"{path}: 'preprocessing' must be a JSON object, got {type(prep).__name__}")
+        return Motion(data["qpos"], data["qvel"], float(fps), source, names, prep)
 
 
 def validate_arrays(qpos, qvel, fps: float, joint_names=()) -> str:

@@ -50,4 +50,5 @@ def slow_segment(motion: Motion, model: mujoco.MjModel, start: float, end: float
     frames = np.arange(int(np.floor(out_t[-1] * motion.fps + 1e-9)) + 1) / motion.fps
     src_t = np.interp(frames, out_t, fine)
     source = f"{motion.source} (slowed x{factor:g} over {start:g}-{end:g} s, ramps {ramp:g} s)"
-    return Motion.from_qpos(model, sample(motion, src_t), motion.fps, source, motion.joint_names)
+    prep = {**motion.preprocessing, "slow": [float(start), float(end), float(factor), float(ramp)]}
+    return Motion.from_qpos(model, sample(motion, src_t), motion.fps, source, motion.joint_names, prep)
