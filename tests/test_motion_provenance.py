@@ -79,13 +79,11 @@ def test_the_same_reference_passes_and_each_change_is_named(default):
 
 
 def test_a_checkpoint_without_a_record_says_so(default):
-    from standup.jobs.play import reference_check
-
     assert provenance.check({"actor_state_dict": {}}, default) is None
-    assert reference_check({"infos": {"env_state": {"common_step_counter": 3}}}, default) == "not recorded"
-    assert reference_check(None, default) == "no policy"
+    assert provenance.verdict({"infos": {"env_state": {"common_step_counter": 3}}}, default) == "not recorded"
+    assert provenance.verdict(None, default) == "no policy"
     saved = {"infos": {"env_state": {"motion": provenance.signature(default)}}}
-    assert reference_check(saved, default) == "same"
+    assert provenance.verdict(saved, default) == "same"
     other = Motion(default.qpos, default.qvel, default.fps, default.source, default.joint_names,
                    {**default.preprocessing, "height": "balanced"})
-    assert reference_check(saved, other) == "differs: height: 'ground' there, 'balanced' here"
+    assert provenance.verdict(saved, other) == "differs: height: 'ground' there, 'balanced' here"

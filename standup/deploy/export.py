@@ -15,6 +15,7 @@ import torch
 
 from standup.checkpoint import load_checkpoint
 from standup.deploy import spec as S
+from standup.motion import provenance
 
 ONNX_OPSET = 18
 
@@ -98,9 +99,7 @@ def export(checkpoint: str | Path | None, out: str | Path | None = None, overrid
     model = build_robot_model(task.env.floor, task.env.robot)  # the scene the policy was trained in
     motion = load_motion(task.env.motion, model, height=task.env.motion_height, hand_carry_s=task.env.motion_hand_carry)
     actor = load_actor(ckpt, task.agent)
-    from standup.jobs.play import reference_check
-
-    reference = reference_check(load_checkpoint(ckpt), motion)
+    reference = provenance.verdict(load_checkpoint(ckpt), motion)
     if reference.startswith("differs"):
         print(f"[export] warning: {ckpt} was trained on another reference ({reference}); the exported reference is "
               "not the one it tracks", flush=True)

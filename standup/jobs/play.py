@@ -15,6 +15,7 @@ from standup.eval.outputs import write_outputs
 from standup.paths import POLICIES
 from standup.sim import floor as floor_presets
 from standup.checkpoint import config_beside, latest_checkpoint, load_checkpoint
+from standup.motion import provenance
 from standup.run_dir import RUN_CONFIG
 
 DEFAULT_POLICY = POLICIES / "g1_soft_default.pt"
@@ -81,17 +82,6 @@ def set_reset_noise(task, noise_q: float, noise_qd: float, start_frames: int, fi
     ev["joint_noise"].params["std"] = noise_q
     ev["velocity_noise"].params["std"] = noise_qd
     task.env.curriculum = {}
-
-
-def reference_check(saved: dict | None, motion) -> str:
-    """metrics.json's ``reference_vs_training``: "same", "differs: <what>", "not recorded" (a checkpoint from
-    before the record was kept) or "no policy" (checkpoint=none); :mod:`standup.motion.provenance`."""
-    from standup.motion import provenance
-
-    if saved is None:
-        return "no policy"
-    diffs = provenance.check(saved, motion)
-    return "not recorded" if diffs is None else ("differs: " + "; ".join(diffs) if diffs else "same")
 
 
 def load_policy(env, task, saved: dict):
@@ -165,7 +155,7 @@ def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", nois
     torch.manual_seed(int(seed))
     env = StandUpEnv(task.env, num_envs=int(num_envs), device=device)
     policy = zero_policy(env.num_actions) if saved is None else load_policy(env, task, saved)
-    reference = reference_check(saved, env.motion)
+    reference = provenance.verdict(saved, env.motion)
     if reference.startswith("differs"):
         print(f"[play] warning: {ckpt} was trained on another reference ({reference}); give the motion and the "
               "preprocessing it was trained with (env.motion, env.motion_height, env.motion_hand_carry)", flush=True)

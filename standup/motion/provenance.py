@@ -68,3 +68,11 @@ def check(saved: dict, motion: Motion) -> list[str] | None:
     record = recorded(saved)
     return None if record is None else differences(record, motion)
 
+
+def verdict(saved: dict | None, motion: Motion) -> str:
+    """One word or line for a result file (play's metrics.json, export's policy.json): "same",
+    "differs: <what>", "not recorded" (a checkpoint from before the record was kept) or "no policy"."""
+    if saved is None:
+        return "no policy"
+    diffs = check(saved, motion)
+    return "not recorded" if diffs is None else ("differs: " + "; ".join(diffs) if diffs else "same")
