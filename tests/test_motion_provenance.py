@@ -76,6 +76,9 @@ def test_the_same_reference_passes_and_each_change_is_named(default):
     short = Motion(default.qpos[:-30], default.qvel[:-30], default.fps, default.source, default.joint_names,
                    default.preprocessing)
     assert provenance.differences(record, short)[0] == f"{default.num_frames} frames there, {short.num_frames} here"
+    bare = Motion(default.qpos, default.qvel, default.fps, default.source, default.joint_names)  # an old .npz
+    assert provenance.differences(record, bare) == []  # no preprocessing to compare: the qpos alone
+    assert provenance.differences(record, Motion(moved.qpos, default.qvel, default.fps))[0].startswith("qpos column 29")
 
 
 def test_a_checkpoint_without_a_record_says_so(default):

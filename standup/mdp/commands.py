@@ -32,8 +32,8 @@ class ReferenceMotion:
     gate_names = ("stand", "track")
 
     def __init__(self, env, motion: str = "default", height: str = "ground", hand_carry_s: float = 0.0,
-                 root_velocity: str = "finite_difference", hold_time_s: float = 2.0, update_after: str = "step", gate_start: float = 0.65,
-                 gate_span: float = 0.35, gate_track_drop: float = 0.5):
+                 root_velocity: str = "finite_difference", hold_time_s: float = 2.0, update_after: str = "step",
+                 gate_start: float = 0.65, gate_span: float = 0.35, gate_track_drop: float = 0.5):
         if root_velocity not in ROOT_VELOCITY:
             raise ValueError(f"reference_motion: root_velocity must be one of {ROOT_VELOCITY}, got {root_velocity!r}")
         if update_after not in UPDATE_STAGES:

@@ -36,8 +36,8 @@ def differences(recorded: dict, motion: Motion, tolerance: float = TOLERANCE) ->
     if abs(float(recorded.get("fps", 0.0)) - motion.fps) > 1e-9:
         out.append(f"{recorded.get('fps')} fps there, {motion.fps:g} here")
     there, here = dict(recorded.get("preprocessing", {})), motion.preprocessing
-    for key in sorted(set(there) | set(here)):
-        if key != "from" and there.get(key) != here.get(key):  # the file's name may change; its hash not
+    for key in sorted(set(there) | set(here)) if there and here else ():  # an .npz from before it was kept has
+        if key != "from" and there.get(key) != here.get(key):  # none: its qpos alone; the file's name may change
             out.append(f"{key}: {there.get(key)!r} there, {here.get(key)!r} here")
     if not out:
         sig = signature(motion, windows=len(recorded.get("window_mean_qpos", [])) or WINDOWS)
