@@ -201,14 +201,7 @@ def feet_support(model: mujoco.MjModel, qpos: np.ndarray, touch: float = 0.02) -
     feet = np.isin(geoms, idx.foot_geoms)
     feet_only = near[:, feet].any(axis=1) & ~near[:, ~feet].any(axis=1)
     foot_down = np.stack([(near & (model.geom_bodyid[geoms] == b)).any(axis=1) for b in idx.foot_bodies], axis=1)
-    margin, normal = np.full(len(qpos), np.nan), np.zeros((len(qpos), 2))
-    d = mujoco.MjData(model)
-    for i in np.flatnonzero(feet_only):
-        d.qpos[:] = qpos[i]
-        mujoco.mj_kinematics(model, d)
-        mujoco.mj_comPos(model, d)
-        pts = _capsule_floor_points(model, d, geoms[feet & near[i]])
-        margin[i], normal[i] = hull_margin_normal(convex_hull(np.array(pts)), d.subtree_com[1][:2])
+    margin, normal = _com_margins(model, qpos, feet_only, geoms, near & feet)
     return {"feet_only": feet_only, "foot_down": foot_down, "margin": margin, "normal": normal}
 
 
@@ -227,6 +220,24 @@ def _capsule_floor_points(model: mujoco.MjModel, data: mujoco.MjData, geoms, tou
             if touch is None or end[2] - model.geom_size[g][0] < touch:
                 pts.append(end[:2].copy())
     return pts
+
+
+def _com_margins(model: mujoco.MjModel, qpos: np.ndarray, frames: np.ndarray, geoms: np.ndarray,
+                 support: np.ndarray, touch: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """For each frame in ``frames`` (T,) bool: the margin [m] of the centre of mass's floor projection inside
+    the convex hull of the capsule ends (:func:`_capsule_floor_points` with ``touch``) of the geoms
+    ``support`` (T, len(geoms)) bool marks, and the inward normal of the edge that sets it; NaN and 0
+    elsewhere, and where the hull has fewer than 3 corners (a line holds no centre of mass)."""
+    margin, normal = np.full(len(qpos), np.nan), np.zeros((len(qpos), 2))
+    d = mujoco.MjData(model)
+    for i in np.flatnonzero(frames):
+        d.qpos[:] = qpos[i]
+        mujoco.mj_kinematics(model, d)
+        mujoco.mj_comPos(model, d)
+        hull = convex_hull(np.array(_capsule_floor_points(model, d, geoms[support[i]], touch)))
+        if len(hull) >= 3:
+            margin[i], normal[i] = hull_margin_normal(hull, d.subtree_com[1][:2])
+    return margin, normal
 
 
 def limb_support(model: mujoco.MjModel, qpos: np.ndarray, touch: float = 0.02) -> dict:
@@ -248,15 +259,7 @@ def limb_support(model: mujoco.MjModel, qpos: np.ndarray, touch: float = 0.02) -
     single = one_foot & ~(near & ~np.isin(geoms, idx.foot_geoms)).any(axis=1)
     limbs = near.any(axis=1) & ~near[:, trunk].any(axis=1) & ~single
     hand_down = np.stack([(near & hand_geoms(model, geoms, side)).any(axis=1) for side in ("left", "right")], axis=1)
-    margin, normal = np.full(len(qpos), np.nan), np.zeros((len(qpos), 2))
-    d = mujoco.MjData(model)
-    for i in np.flatnonzero(limbs):
-        d.qpos[:] = qpos[i]
-        mujoco.mj_kinematics(model, d)
-        mujoco.mj_comPos(model, d)
-        hull = convex_hull(np.array(_capsule_floor_points(model, d, geoms[near[i]], touch)))
-        if len(hull) >= 3:
-            margin[i], normal[i] = hull_margin_normal(hull, d.subtree_com[1][:2])
+    margin, normal = _com_margins(model, qpos, limbs, geoms, near, touch)
     return {"limbs_only": limbs, "foot_down": foot_down, "hand_down": hand_down, "margin": margin, "normal": normal}
 
 
