@@ -9,6 +9,10 @@
 #              is then what touches the floor); limb_fixes: [] bends no joint to lift a limb (nor, once the
 #              feet are planted, the arms): the whole body is raised instead
 #   heading_deg (on a key pose): the heading frame's world yaw from that key pose on (before the feet plant)
+#   hands (on a key pose, standup/motion/authoring/hands.py): the hands stay on the floor through the segment that
+#              ends there, the arms solved for it: slide (from the last pose's spots to this pose's on a straight
+#              line), hold (this pose's arms solved to keep the last pose's spots) or release (held on the last
+#              pose's spots up to the fraction hands_by of the segment, then the arms blend into this pose's)
 # Rolling onto the front keeps the head where it was, so the robot rises facing the other way (heading +90 deg,
 # the `stand` keyframe turned by 180 deg). An earlier version pivoted 180 deg on its front to keep the
 # keyframe's heading: that dragged the hands 3.8-4.2 m over the floor (tools/make_default_motion.py's slide check).
@@ -46,13 +50,16 @@ key_poses:
     root_rpy_deg: [0, 80, 0]
     solve: [root_z, root_pitch, knee]
     contacts: [knees, hands, feet]
+    hands: slide             # the hands slide back on the floor from overhead while the trunk rises (not through
+                             # the air: the knees and thighs alone would hold a body whose centre of mass is ahead)
     sym_deg: {hip_pitch: -80, knee: 100, ankle_pitch: -30, shoulder_pitch: -75, shoulder_roll: 20, elbow: 85}
 
-  - name: bear               # pushed back onto the feet (planted flat), hips high, hands still on the floor
+  - name: bear               # pushed back onto the feet (planted flat), hips high, hands where they were
     duration: 1.2
     root_rpy_deg: [0, 122, 0]
-    solve: [root_z, shoulder_pitch]
-    contacts: [hands, feet]
+    solve: [root_z]
+    contacts: [feet]
+    hands: hold              # elbows bent and out; without it the hands slid back to level with the pelvis
     sym_deg: {hip_pitch: -130, knee: 60, ankle_pitch: -20, shoulder_pitch: -80, shoulder_roll: 25, elbow: 85}
     plant_feet: {feet_ahead: -0.05, toe_out_deg: 0}
 
@@ -63,6 +70,8 @@ key_poses:
     solve: [root_x]
     balance: true
     sym_deg: {knee: 40, shoulder_pitch: -60, elbow: 40}
+    hands: release           # the hands stay down while the centre of mass moves back over the feet
+    hands_by: 0.5
 
   - name: rise               # half squat, still balanced over the feet
     duration: 1.0

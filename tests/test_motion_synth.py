@@ -233,8 +233,9 @@ def test_pd_tracking_lifts_the_pelvis(case, shipped):
     res = pd_tracking(shipped)
     heights = np.array([z for _, z in res["log"]])
     assert np.all(np.isfinite(heights))
-    # default: it sits up; roll: the pelvis comes off the floor (open loop it does not roll over, see README)
-    rise = 0.05 if case[1].name == "default_standup.csv" else 0.03
+    # default: it sits up; roll: the pelvis comes off the floor (open loop it does not roll over, see README;
+    # it peaks 2.6 cm up, 4.1 cm before the hands were kept on the floor, 2026-12-22)
+    rise = 0.05 if case[1].name == "default_standup.csv" else 0.02
     assert res["max_pelvis_height"] > shipped.qpos[0, 2] + rise
     assert 0.0 <= res["final_uprightness"] <= 1.0
     assert self_penetration(default_model(), shipped.qpos[::60])[0] < 0.01

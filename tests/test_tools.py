@@ -241,6 +241,11 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
                            env=dict(env, CELLS=" ".join(known), SEEDS="1", CLIP_GROUND=str(clip), CLIP_NONE=str(clip)))
     assert every.returncode == 0, every.stderr
     assert [line.split("RESULTS=logs/study/")[1].split("_seed1")[0] for line in every.stdout.splitlines()] == known
+    roll = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="roll"), capture_output=True,
+                          text=True, timeout=60)  # the second shipped motion through both stages, the default protocol
+    assert roll.returncode == 0, roll.stderr
+    assert [line.endswith("reproduce.sh motions/roll_standup.csv") and f"seed={s} " in line and 'STAGES="complete"' in line
+            and 'HARD_ARGS=""' in line for s, line in zip((1, 2), roll.stdout.splitlines())] == [True, True]
     missing = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="paper", CLIP="/no/clip.npz"),
                              capture_output=True, text=True, timeout=60)
     assert missing.returncode == 2 and "not found" in missing.stderr

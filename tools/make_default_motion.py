@@ -23,7 +23,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from standup.motion import read_bones_csv  # noqa: E402
 from standup.motion.bones import default_model  # noqa: E402
-from standup.motion.authoring.checks import floor_slide, format_pd, format_slide, kinematic_report, pd_tracking  # noqa: E402
+from standup.motion.authoring.checks import (floor_slide, format_limbs_balance, format_pd, format_slide,  # noqa: E402
+                                             kinematic_report, limbs_balance, pd_tracking)
 from standup.motion.kinematics import quat_to_euler_xyz  # noqa: E402
 from standup.motion.authoring.synth import SHIPPED, make_motion_file  # noqa: E402
 from standup.paths import MOTIONS  # noqa: E402
@@ -37,15 +38,19 @@ def key_table(info: dict, heading_deg: float = -90.0) -> str:
     return "\n".join(lines)
 
 
-def report(path: Path, planted_from: float, check: bool) -> None:
+def report(path: Path, info: dict, check: bool) -> None:
     model = default_model()
     motion, load = read_bones_csv(path, model)
     print(f"{path.name}: {motion.num_frames} frames at {motion.fps:g} fps ({motion.duration:.3f} s); loader height "
           f"correction dz {load['dz_min']:+.4f}..{load['dz_max']:+.4f} m")
-    rep = kinematic_report(motion, model, weight_bearing_from=planted_from)
+    rep = kinematic_report(motion, model, weight_bearing_from=info["planted_from"])
     for k, v in rep.items():
         print(f"  {k:26s} {v:.5g}" if isinstance(v, float) else f"  {k:26s} {v}")
     print(format_slide(floor_slide(motion, model)))
+    print(format_limbs_balance(limbs_balance(motion, model)))
+    if info["hand_error"]:
+        print("hands held on the floor (key-pose option hands), farthest off their spots: " + ", ".join(
+            f"{n} {e * 1000:.0f} mm" for n, e in info["hand_error"].items()))
     if check:
         t0 = time.time()
         res = pd_tracking(motion, build_model_hard())
@@ -74,7 +79,7 @@ def main(argv=None) -> int:
         info = make_motion_file(config, out)
         print(f"wrote {out} ({info['frames']} frames) from {config} in {time.time() - t0:.1f} s")
         print(key_table(info))
-        report(out, info["planted_from"], args.check)
+        report(out, info, args.check)
     return 0
 
 

@@ -364,7 +364,27 @@ def solve_keyposes(ctx: Ctx, cfg: dict) -> tuple[list[tuple[dict, np.ndarray, bo
                     q = leg_ik(ctx, q, plan.targets)
             else:
                 q = solve_planted_pose(ctx, plan, spec, joints, z0, prev)
+            if spec.get("hands") is not None:
+                q = hold_hands(ctx, spec, q, prev)
             check_keypose(ctx, plan, spec["name"], q)
         out.append((spec, q, plan.targets is not None))
         prev = q
     return out, plan
+
+
+def hold_hands(ctx: Ctx, spec: dict, q: np.ndarray, prev: np.ndarray) -> np.ndarray:
+    """A key pose's ``hands`` option (``standup.motion.authoring.hands``): with ``hold`` its arms are solved so
+    that the hands are on the previous key pose's spots (a ValueError if they cannot reach them)."""
+    from standup.motion.authoring import hands  # it builds on this module
+    mode = spec["hands"]
+    if mode not in hands.MODES:
+        raise ValueError(f"key pose {spec['name']!r}: hands: {mode!r}, expected one of {', '.join(hands.MODES)}")
+    if mode != "hold":
+        return q
+    spots = hands.spots(ctx, prev)
+    q, err = min((hands.place_hands(ctx, q, spots, start=s, damping=1e-4) for s in hands.starts(ctx, q, prev)),
+                 key=lambda r: r[1])
+    if err > 1e-3:
+        raise ValueError(f"key pose {spec['name']!r}: hands: hold leaves a hand {err * 1000:.0f} mm off the previous "
+                         "key pose's spot; bring the body closer to it (root pitch, hip pitch)")
+    return q

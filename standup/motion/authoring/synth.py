@@ -23,6 +23,9 @@ y = its left, z = up; ``heading_deg`` is the world yaw of H's x axis.
    Config options: ``limb_fixes`` ([[group, joint var], ...]; ``[]`` = none), ``lift_body`` (raise a
    pre-planting frame until its lowest point is on the floor); key poses may add ``root_rot_deg``
    (rotations about heading-frame axes after ``root_rpy_deg``, e.g. a roll onto the front).
+4. Hands on the floor (key-pose option ``hands``: slide, hold, release; ``standup.motion.authoring.hands``):
+   in the segment ending at such a pose the body is placed by everything but the arms, and the arms put
+   the hands on floor spots instead of following their interpolated angles.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ import numpy as np
 import yaml
 
 from standup.motion.bones import default_model, write_bones_csv
+from standup.motion.authoring import hands
 from standup.motion.authoring.keyposes import LEGS, Ctx, blend_targets, joint_var_index, leg_ik, smootherstep, solve_keyposes
 from standup.motion.kinematics import slerp
 
@@ -80,16 +84,24 @@ def lift_limb(ctx: Ctx, q: np.ndarray, group: str, var: str, touch: bool = False
 
 
 def floor_frame(ctx: Ctx, q: np.ndarray, trunk_clearance: float, touching=(), fixes=LIMB_FIXES,
-                lift_body: bool = False) -> np.ndarray:
+                lift_body: bool = False, hand_spots: np.ndarray | None = None, seed: np.ndarray | None = None
+                ) -> np.ndarray:
     """Project a pre-planting frame onto the floor: trunk at ``trunk_clearance`` [m], limbs lifted out of
     it, the limb groups in ``touching`` (on the floor at both ends of the segment) kept on it, and the
-    whole body lowered if nothing touches (with ``lift_body``, also raised if a limb still dips)."""
+    whole body lowered if nothing touches (with ``lift_body``, also raised if a limb still dips). With
+    ``hand_spots`` (2, 2) [m] the body is placed by everything but the arms, and the arms then put the
+    hands on those spots (``hands.place_hands``, from the previous frame ``seed``'s arms)."""
     q = q.copy()
     q[2] += trunk_clearance - ctx.lowest(q, "trunk")
     for group, var in fixes:
-        q = lift_limb(ctx, q, group, var, touch=group in touching)
-    low = float(ctx.lowest(q).min())
+        if hand_spots is None or group != "arms":
+            q = lift_limb(ctx, q, group, var, touch=group in touching)
+    low = ctx.lowest(q)
+    low = float((low if hand_spots is None else np.delete(low, ctx.cols["arms"])).min())
     q[2] -= low if lift_body else max(0.0, low)  # no flight phase: something always touches the floor
+    if hand_spots is not None:
+        q = hands.place_hands(ctx, q, hand_spots, seed)[0]
+        q[2] -= min(0.0, float(ctx.lowest(q).min()))  # a hand short of its spot may end a fraction of a mm deep
     return q
 
 
@@ -101,22 +113,26 @@ def touching_groups(spec_a: dict, spec_b: dict, planted_b: bool) -> set:
     return down(spec_a, False) & down(spec_b, planted_b)
 
 
-def planted_frame(ctx: Ctx, q: np.ndarray, targets: dict, seed: np.ndarray | None, fixes=LIMB_FIXES) -> np.ndarray:
+def planted_frame(ctx: Ctx, q: np.ndarray, targets: dict, seed: np.ndarray | None, fixes=LIMB_FIXES,
+                  hand_spots: np.ndarray | None = None) -> np.ndarray:
     """Legs by IK onto ``targets`` (warm-started from ``seed``), arms lifted out of the floor (if ``fixes``
-    names an arm joint), and the root lifted if a non-foot geom still dips below it."""
+    names an arm joint), and the root lifted if a non-foot geom still dips below it; with ``hand_spots``
+    (2, 2) [m] the arms put the hands on those spots instead, and the root is lifted by the rest."""
     q = q.copy()
     if seed is not None:
         for side in LEGS:
             q[ctx.leg_qadr[side]] = seed[ctx.leg_qadr[side]]
     q = leg_ik(ctx, q, targets)
     arm_joint = dict(fixes).get("arms")
-    if arm_joint:
+    if arm_joint and hand_spots is None:
         q = lift_limb(ctx, q, "arms", arm_joint)
-    lift = -ctx.lowest(q, "nonfoot")
+    low = ctx.lowest(q)
+    rest = [c for c in ctx.cols["nonfoot"] if hand_spots is None or c not in ctx.cols["arms"]]
+    lift = -float(low[rest].min())
     if lift > 0:
         q[2] += lift
         q = leg_ik(ctx, q, targets)
-    return q
+    return q if hand_spots is None else hands.place_hands(ctx, q, hand_spots, seed)[0]
 
 
 def interpolate(qa: np.ndarray, qb: np.ndarray, s: float) -> np.ndarray:
@@ -153,24 +169,34 @@ def synthesize(cfg: dict, model: mujoco.MjModel | None = None) -> tuple[np.ndarr
     keys, plan = solve_keyposes(ctx, cfg)
     feet = [None if not p else plan.stand_targets if s.get("keyframe") == "stand" else plan.targets for s, _, p in keys]
     trunk = [ctx.lowest(q, "trunk") for _, q, _ in keys]
+    hand_spots = [hands.spots(ctx, q) for _, q, _ in keys]
     times, t = frame_times(keys, fps)
-    qpos, seed = np.empty((len(t), model.nq)), None
+    qpos, seed, held, hand_err = np.empty((len(t), model.nq)), None, None, {}
     for i, ti in enumerate(t):
         k = min(int(np.searchsorted(times, ti, side="right")) - 1, len(keys) - 2)
         (sa, qa, pa), (sb, qb, pb) = keys[k], keys[k + 1]
-        s = float(smootherstep((ti - times[k]) / (times[k + 1] - times[k])))
+        u = (ti - times[k]) / (times[k + 1] - times[k])
+        s = float(smootherstep(u))
+        spots = hands.segment_spots(sb, hand_spots[k], hand_spots[k + 1], u)
         if s in (0.0, 1.0):
             q = (qa if s == 0.0 else qb).copy()
         elif pa and pb:
-            q = planted_frame(ctx, interpolate(qa, qb, s), blend_targets(feet[k], feet[k + 1], s), seed, fixes)
+            q = planted_frame(ctx, interpolate(qa, qb, s), blend_targets(feet[k], feet[k + 1], s), seed, fixes,
+                              spots)
         else:
             q = floor_frame(ctx, interpolate(qa, qb, s), (1 - s) * trunk[k] + s * trunk[k + 1],
-                            touching_groups(sa, sb, pb), fixes, bool(cfg.get("lift_body", False)))
+                            touching_groups(sa, sb, pb), fixes, bool(cfg.get("lift_body", False)), spots, seed)
+        if spots is not None:
+            err = float(np.abs(hands.hand_error(ctx, q, spots)).max())
+            hand_err[sb["name"]] = max(hand_err.get(sb["name"], 0.0), err)
+            held = q
+        elif sb.get("hands") == "release" and 0.0 < s < 1.0:  # the arms leave the held spots smoothly
+            q = hands.release(ctx, held, q, sb, u)
         qpos[i] = seed = q
     info = {"fps": fps, "key_times": dict(zip([s["name"] for s, _, _ in keys], times.tolist())),
             "key_qpos": {s["name"]: q.copy() for s, q, _ in keys},
             "planted_from": float(times[next(i for i, (_, _, p) in enumerate(keys) if p)]),
-            "com_ahead": plan.com_ahead}
+            "com_ahead": plan.com_ahead, "hand_error": hand_err}
     return finish(ctx, qpos, fps), info
 
 
