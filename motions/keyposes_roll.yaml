@@ -59,7 +59,8 @@ key_poses:
     root_rpy_deg: [0, 122, 0]
     solve: [root_z]
     contacts: [feet]
-    hands: hold              # elbows bent and out; without it the hands slid back to level with the pelvis
+    hands: hold              # without it the hands slid back to level with the pelvis; the arms below only seed
+                             # its solve, which ends at shoulder pitch -83.6, roll 55.2, elbow 6.1 deg (bent, out)
     sym_deg: {hip_pitch: -130, knee: 60, ankle_pitch: -20, shoulder_pitch: -80, shoulder_roll: 25, elbow: 85}
     plant_feet: {feet_ahead: -0.05, toe_out_deg: 0}
 
