@@ -8,7 +8,6 @@ Written by :func:`make_spec` at export, read and checked by :func:`load_spec`. S
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 from dataclasses import asdict, is_dataclass
@@ -18,6 +17,7 @@ import mujoco
 import numpy as np
 
 from standup.deploy import observation as O
+from standup.motion.bones import file_sha256
 
 FORMAT = "standup-policy/1"
 INPUT_NAME, OUTPUT_NAME = "obs", "actions"
@@ -25,11 +25,8 @@ ACTION_RULE = "q_cmd = clip(q_ref + scale * clip(a, -1, 1), q_low, q_high)"
 
 
 def sha256(path: str | Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+    """A file's whole SHA-256 (hex)."""
+    return file_sha256(path, digits=64)
 
 
 def make_spec(task, model: mujoco.MjModel, motion, motion_file: Path, obs_size: int, num_actions: int,

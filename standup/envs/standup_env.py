@@ -26,7 +26,8 @@ MOTION, JOINT_POS = "motion", "joint_pos"  # the names of the command and action
 def command_terms(cfg: EnvCfg) -> dict[str, CommandTermCfg]:
     gate = cfg.phase_gate
     params = dict(motion=cfg.motion, height=cfg.motion_height, hand_carry_s=cfg.motion_hand_carry,
-                  root_velocity=cfg.ref_root_velocity, hold_time_s=cfg.stand_time, update_after="reward" if cfg.reward_frame == "commanded" else "step",
+                  root_velocity=cfg.ref_root_velocity, hold_time_s=cfg.stand_time,
+                  update_after="reward" if cfg.reward_frame == "commanded" else "step",
                   gate_start=gate.start, gate_span=gate.span, gate_track_drop=gate.track_drop)
     return {MOTION: CommandTermCfg("reference_motion", params)}
 

@@ -294,10 +294,15 @@ def read_bones_csv(path: str | Path, model: mujoco.MjModel | None = None, fps: f
 
 
 def file_sha256(path: str | Path, digits: int = 16) -> str:
-    """The first ``digits`` hex digits of a file's SHA-256: which source a motion was made from."""
+    """The first ``digits`` hex digits (64: all) of a file's SHA-256, read in 1 MiB chunks: which source a
+    motion was made from (16), and the files a deployment spec names (``standup.deploy.spec.sha256``)."""
     import hashlib
 
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:digits]
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()[:digits]
 
 
 def load_bones_csv(path: str | Path, model: mujoco.MjModel | None = None, **kwargs) -> Motion:
