@@ -80,3 +80,23 @@ def test_deadline_too_short_exits_75_and_starts_nothing(tmp_path):
 def test_unknown_stage_is_refused(tmp_path):
     rc, log = reproduce(tmp_path / "rep", timeout=60, STAGES="complete tracking")
     assert rc == 2 and "unknown stage 'tracking'" in log, log[-2000:]
+
+
+def test_robust_stage_trains_g1_robust_and_fills_its_grid_then_skips_it(tmp_path):
+    """STAGES=robust: one g1_robust stage from scratch (INIT is the complete reward's only), its soft-floor plays
+    and tools/robustness.py's grid from the run, every cell over STAT_WORLDS worlds; a second call does nothing."""
+    import json
+
+    out = tmp_path / "rep"
+    rc, log = reproduce(out, STAGES="robust", HARD_ARGS="", GRID_ARGS="--device cpu --steps 3")
+    assert rc == 0, log[-4000:]
+    assert "initialised from" not in log  # from scratch: the paper's policies observe another observation
+    assert OmegaConf.load(out / "robust" / "config.yaml").task_name == "g1_robust"
+    assert {"robust/model_1.pt"} <= set(checkpoints(out)) and not (out / "g1_hard").exists()
+    grid = json.loads((out / "robustness" / "robustness.json").read_text())["robust"]
+    assert len(grid) == 21 and all(r["worlds"] == 2 for r in grid.values())
+    assert "robust" in (out / "table.md").read_text() and (out / "stat_robust" / "metrics.json").is_file()
+    first = checkpoints(out)
+    rc, log = reproduce(out, STAGES="robust", HARD_ARGS="", GRID_ARGS="--device cpu --steps 3")
+    assert rc == 0 and "robustness: done, skipped" in log and "[standup]" not in log, log[-3000:]
+    assert checkpoints(out) == first

@@ -95,3 +95,44 @@ def test_sim2sim_on_the_soft_preset_is_the_plain_sim2sim_run_and_softer_floors_d
     written = R.write_outputs({"paper": {}}, tmp_path / "out", sim2sim={"paper": res})
     assert json.loads((tmp_path / "out" / "sim2sim.json").read_text())["paper"]["floor tc=0.1 s"]["success"] is True
     assert table in (tmp_path / "out" / "robustness.md").read_text() and len(written) == 4
+
+
+def _grid(rate: float, worlds: int = 10) -> dict:
+    n = round(rate * worlds)
+    return {"nominal": {"successes": n, "worlds": worlds, "rate": n / worlds, "ci95": [0.0, 1.0], "settings": dict(R.NOMINAL)}}
+
+
+def test_grid_from_files_reads_them_as_written_and_names_what_is_wrong(tmp_path):
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    a.write_text(json.dumps({"paper": _grid(0.3)}))
+    b.write_text(json.dumps({"robust": _grid(0.9)}))
+    both = R.load_results([a, b], ["robust", "paper"])
+    assert list(both) == ["robust", "paper"] and both["paper"]["nominal"]["successes"] == 3
+    assert both["robust"]["nominal"]["rate"] == 0.9
+    with pytest.raises(FileNotFoundError, match="no such file"):
+        R.load_results([tmp_path / "none.json"], ["paper"])
+    (tmp_path / "bad.json").write_text("{nope")
+    with pytest.raises(ValueError, match="not valid JSON"):
+        R.load_results(tmp_path / "bad.json", ["paper"])
+    with pytest.raises(ValueError, match=r"holds the policies \['paper', 'robust'\], not \['other'\]"):
+        R.load_results([a, b], ["other"])
+    with pytest.raises(ValueError, match="'paper' is in both"):
+        R.load_results([a, a], ["paper"])
+    (tmp_path / "short.json").write_text(json.dumps({"paper": {"nominal": {"rate": 1.0}}}))
+    with pytest.raises(ValueError, match="paper / 'nominal' lacks"):
+        R.load_results(tmp_path / "short.json", ["paper"])
+
+
+def test_grid_from_cli_writes_the_tables_of_the_files_without_evaluating(tmp_path):
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    a.write_text(json.dumps({"paper": _grid(0.3)}))
+    b.write_text(json.dumps({"robust": _grid(0.9)}))
+    cmd = [sys.executable, str(ROOT / "tools" / "robustness.py"), "--grid-from", str(a), str(b), "--policy",
+           "paper=policies/g1_soft_default.pt", "--policy", "robust=nowhere.pt", "--out", str(tmp_path / "out")]
+    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    table = (tmp_path / "out" / "robustness.md").read_text()
+    assert "| cell | paper | robust |" in table and "| nominal | 30.0 % [0.0, 100.0] (10) | 90.0 % [0.0, 100.0] (10) |" in table
+    bad = subprocess.run(cmd[:2] + ["--grid-from", str(a), "--cells", "nominal"], cwd=ROOT, capture_output=True,
+                         text=True, timeout=120)
+    assert bad.returncode == 2 and "--cells with --grid-from" in bad.stderr

@@ -246,6 +246,11 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
     assert roll.returncode == 0, roll.stderr
     assert [line.endswith("reproduce.sh motions/roll_standup.csv") and f"seed={s} " in line and 'STAGES="complete"' in line
             and 'HARD_ARGS=""' in line for s, line in zip((1, 2), roll.stdout.splitlines())] == [True, True]
+    robust = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="robust", SEEDS="3"),
+                            capture_output=True, text=True, timeout=60)  # g1_robust, one stage, on the default motion
+    assert robust.returncode == 0, robust.stderr
+    assert robust.stdout.strip().startswith('STAGES="robust" RESULTS=logs/study/robust_seed3 ')
+    assert robust.stdout.strip().endswith("reproduce.sh default") and "seed=3 " in robust.stdout
     missing = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="paper", CLIP="/no/clip.npz"),
                              capture_output=True, text=True, timeout=60)
     assert missing.returncode == 2 and "not found" in missing.stderr

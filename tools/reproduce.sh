@@ -12,7 +12,10 @@
 #                                        HARD_ARGS=env.events.start_frame.params.start_frames=<frames>: hard-stage
 #                                        start frame drawn over the whole motion (the soft stage keeps the first 6)
 #   PLAY_ARGS, STAT_WORLDS               extra play.py overrides; worlds of the noisy evaluation (1000)
-#   STAGES="complete ablation"           which reward(s) to train: complete (g1_*), ablation (tracking only)
+#   STAGES="complete ablation"           which reward(s) to train: complete (g1_*), ablation (tracking only);
+#                                        robust: the one-stage g1_robust task (HARD_ARGS apply), evaluated on the
+#                                        soft floor and over tools/robustness.py's grid (STAT_WORLDS a cell;
+#                                        GRID_ARGS, e.g. "--device cpu --steps 5", pass through)
 #   INIT=<checkpoint>                    start the complete-reward hard stage from it (init_checkpoint=), e.g.
 #                                        policies/g1_hard_default.pt; the ablation always starts from scratch
 #                                        (warm-started from a complete-reward policy it would not be an ablation)
@@ -30,7 +33,7 @@ RESULTS=${RESULTS:-logs/reproduce/$NAME}
 STAGES=${STAGES:-complete ablation}
 T0=$SECONDS
 for s in $STAGES; do
-  case $s in complete|ablation) ;; *) echo "[reproduce] unknown stage '$s' in STAGES (known: complete, ablation)" >&2; exit 2 ;; esac
+  case $s in complete|ablation|robust) ;; *) echo "[reproduce] unknown stage '$s' in STAGES (known: complete, ablation, robust)" >&2; exit 2 ;; esac
 done
 mkdir -p "$RESULTS"
 
@@ -76,6 +79,7 @@ for s in $STAGES; do
     complete) pair g1 g1_hard g1_soft "${INIT:-}" ;;
     ablation) if [ -n "${INIT:-}" ]; then echo "[reproduce] INIT=$INIT: complete-reward stage only; the ablation starts from scratch"; fi
               pair track ablation_track_only ablation_track_only_soft ;;
+    robust)   train "$RESULTS/robust" task=g1_robust motion="$MOTION" ${HARD_ARGS:-} ;;
   esac
 done
 
@@ -89,6 +93,15 @@ if [[ " $STAGES " == *" complete "* ]]; then
   play "$RESULTS/stat_g1_soft" checkpoint="$RESULTS/g1_soft" floor=soft num_envs="${STAT_WORLDS:-1000}" noise=train \
     video=false snapshots=0 label=complete_reward_noisy
   tables+=("$RESULTS/play_g1_soft" "$RESULTS/stat_g1_soft" "$RESULTS/play_g1_hard")
+fi
+if [[ " $STAGES " == *" robust "* ]]; then
+  play "$RESULTS/play_robust" checkpoint="$RESULTS/robust" floor=soft label=robust
+  play "$RESULTS/stat_robust" checkpoint="$RESULTS/robust" floor=soft num_envs="${STAT_WORLDS:-1000}" noise=train \
+    video=false snapshots=0 label=robust_noisy
+  tables+=("$RESULTS/play_robust" "$RESULTS/stat_robust")
+  if [ -f "$RESULTS/robustness/robustness.json" ]; then echo "[reproduce] $RESULTS/robustness: done, skipped"
+  else run "$RESULTS/robustness" python tools/robustness.py --policy robust="$RESULTS/robust" \
+         --num-envs "${STAT_WORLDS:-1000}" --out "$RESULTS/robustness" ${GRID_ARGS:-}; fi
 fi
 python tools/compare.py "${tables[@]}" --paper | tee "$RESULTS/table.md"
 echo "[reproduce] $RESULTS complete in $(( SECONDS - T0 )) s"

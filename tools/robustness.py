@@ -5,6 +5,8 @@
   python tools/robustness.py --policy paper=policies/g1_soft_default.pt --policy robust=logs/g1_robust/<run>
   python tools/robustness.py --num-envs 2 --cells nominal "random yaw" --steps 5 --device cpu   # a smoke run
   python tools/robustness.py --policy paper=policies/g1_soft_default.pt --sim2sim   # + plain MuJoCo on 3 floors
+  python tools/robustness.py --policy paper=policies/g1_soft_default.pt --sim2sim \
+      --grid-from policies/results/robustness_g1_soft_default_h100.json   # the GPU's grid + sim-to-sim here
 """
 
 import argparse
@@ -34,6 +36,9 @@ def main(argv=None) -> int:
                         "--sim2sim-timeconsts (needs the export extra)")
     p.add_argument("--sim2sim-timeconsts", type=float, nargs="+", default=None, metavar="S",
                    help="floor time constants [s] for --sim2sim (default 0.02 0.1 0.2)")
+    p.add_argument("--grid-from", metavar="JSON", nargs="+", default=None,
+                   help="take the grid from robustness.json files written before (e.g. on a GPU) instead of "
+                        "evaluating it; --policy labels as in those files (with --sim2sim: plain MuJoCo runs here)")
     p.add_argument("--out", default="logs/robustness", help="folder for robustness.md, .json and the heat map")
     a = p.parse_args(argv)
 
@@ -53,8 +58,16 @@ def main(argv=None) -> int:
         if not sep:
             label, path = Path(spec).stem, spec
         policies[label] = path
-    results = R.evaluate(policies, cells, num_envs=a.num_envs, device=a.device, steps=a.steps, push_phase=a.push_phase,
-                         seed=a.seed, obs_noise=not a.no_obs_noise)
+    if a.grid_from and a.cells:
+        p.error("--cells with --grid-from: the grid is read whole from the file")
+    if a.grid_from:
+        try:
+            results = R.load_results(a.grid_from, list(policies))
+        except (OSError, ValueError) as e:
+            p.error(str(e))
+    else:
+        results = R.evaluate(policies, cells, num_envs=a.num_envs, device=a.device, steps=a.steps,
+                             push_phase=a.push_phase, seed=a.seed, obs_noise=not a.no_obs_noise)
     print(R.markdown_table(results))
     s2s = None
     if a.sim2sim or a.sim2sim_timeconsts:

@@ -30,6 +30,8 @@
 #   nohand    contact: the hands collide with nothing (env.robot.visual_only; the authors' rubber hand is a
 #             visual mesh), both stages and the evaluations (they read the run's config)
 #   track     the tracking-only ablation on the clip (the paper's ablation is on the clip)
+#   robust    the g1_robust task on the default motion (issue: beyond the paper): one stage, evaluated on the soft
+#             floor and over tools/robustness.py's grid (STAGES=robust of reproduce.sh)
 #   roll      the second shipped motion (motions/roll_standup.csv: roll onto the front, hands and knees, rise), the
 #             paper's protocol like default; the issue asks for it trained the same way and shipped if it stands
 # WORLDS=N (the tasks' num_envs: 4096) trains every stage at N worlds with the same samples and the same
@@ -63,7 +65,7 @@ PY
 ) || exit 2
   SCALE_EVERY=${SCALE_EVERY//,/ }; TAG="_w$WORLDS"
 fi
-KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll"  # the cells below
+KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust"  # the cells below
 cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args>|<every-stage args>"
   case $1 in
     default)  echo "default|complete|||" ;;
@@ -81,6 +83,7 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args
     nohand)   echo "$CLIP|complete|||env.robot.visual_only=[left_hand_collision,right_hand_collision]" ;;
     track)    echo "$CLIP|ablation|||" ;;
     roll)     echo "motions/roll_standup.csv|complete|||" ;;
+    robust)   echo "default|robust|||" ;;
     *) echo "[study] unknown cell '$1' (known: $KNOWN)" >&2
        return 2 ;;
   esac

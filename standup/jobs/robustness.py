@@ -272,9 +272,41 @@ def heatmap(results: dict, path) -> Path:
     fig.colorbar(im, ax=axes[0].tolist(), label="success [%]")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, bbox_inches="tight")  # the y label inside the image
     plt.close(fig)
     return path
+
+
+def load_results(paths, labels: list[str]) -> dict:
+    """The grid of ``labels`` from robustness.json files written before (``write_outputs``), e.g. on a GPU, so that
+    ``--sim2sim`` can be added on another machine, or two policies' grids put side by side. Clear errors for a
+    missing file, bad JSON, a label in none or in two of the files, or a cell without its counts; the results
+    are returned as read, nothing recomputed."""
+    found: dict[str, tuple[Path, dict]] = {}
+    for path in map(Path, [paths] if isinstance(paths, (str, Path)) else paths):
+        if not path.is_file():
+            raise FileNotFoundError(f"--grid-from {path}: no such file (a robustness.json of tools/robustness.py)")
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError as e:
+            raise ValueError(f"--grid-from {path}: not valid JSON ({e.msg} at line {e.lineno})") from None
+        if not isinstance(data, dict) or not data:
+            raise ValueError(f"--grid-from {path}: expected {{policy label: {{cell: result}}}}, got "
+                             f"{type(data).__name__}")
+        for lab, cells in data.items():
+            if lab in found:
+                raise ValueError(f"--grid-from: policy {lab!r} is in both {found[lab][0]} and {path}")
+            found[lab] = (path, cells)
+    missing = [lab for lab in labels if lab not in found]
+    if missing:
+        raise ValueError(f"--grid-from holds the policies {sorted(found)}, not {missing}: "
+                         "label each --policy as in those files")
+    for lab in labels:
+        path, cells = found[lab]
+        for cell, r in cells.items():
+            if not isinstance(r, dict) or not {"successes", "worlds", "rate", "ci95"} <= set(r):
+                raise ValueError(f"--grid-from {path}: {lab} / {cell!r} lacks successes, worlds, rate or ci95")
+    return {lab: found[lab][1] for lab in labels}
 
 
 def write_outputs(results: dict, out, sim2sim: dict | None = None) -> list[Path]:
