@@ -80,6 +80,8 @@ def test_deadline_too_short_exits_75_and_starts_nothing(tmp_path):
 def test_unknown_stage_is_refused(tmp_path):
     rc, log = reproduce(tmp_path / "rep", timeout=60, STAGES="complete tracking")
     assert rc == 2 and "unknown stage 'tracking'" in log, log[-2000:]
+    rc, log = reproduce(tmp_path / "rep", timeout=60, STAGES="robust robust_staged")
+    assert rc == 2 and "robust and robust_staged both train" in log, log[-2000:]
 
 
 def test_robust_stage_trains_g1_robust_and_fills_its_grid_then_skips_it(tmp_path):
@@ -100,3 +102,24 @@ def test_robust_stage_trains_g1_robust_and_fills_its_grid_then_skips_it(tmp_path
     rc, log = reproduce(out, STAGES="robust", HARD_ARGS="", GRID_ARGS="--device cpu --steps 3")
     assert rc == 0 and "robustness: done, skipped" in log and "[standup]" not in log, log[-3000:]
     assert checkpoints(out) == first
+
+
+def test_robust_staged_starts_g1_robust_from_a_proprioceptive_hard_stage(tmp_path):
+    """STAGES=robust_staged: g1_hard with obs=proprio (HARD_ARGS), then g1_robust initialised from it (SOFT_ARGS),
+    then the robust stage's evaluations and grid, as for STAGES=robust."""
+    import json
+
+    out = tmp_path / "rep"
+    rc, log = reproduce(out, STAGES="robust_staged", HARD_ARGS="", SOFT_ARGS="seed=7",
+                        GRID_ARGS="--device cpu --steps 2")
+    assert rc == 0, log[-4000:]
+    hard = OmegaConf.load(out / "proprio_hard" / "config.yaml")
+    robust = OmegaConf.load(out / "robust" / "config.yaml")
+    from standup.jobs.train import to_task
+
+    actor = to_task(hard).env.observations["policy"].terms  # obs=proprio, applied from the run's config
+    assert hard.task_name == "g1_hard" and hard.obs == "proprio" and "gravity" in actor and "qpos" not in actor
+    assert robust.task_name == "g1_robust" and robust.seed == 7 and hard.seed == 1  # SOFT_ARGS: the robust stage only
+    assert f"initialised from {out / 'proprio_hard'}" in log
+    assert {"proprio_hard/model_1.pt", "robust/model_1.pt"} <= set(checkpoints(out))
+    assert len(json.loads((out / "robustness" / "robustness.json").read_text())["robust"]) == 21

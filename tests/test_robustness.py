@@ -99,7 +99,8 @@ def test_sim2sim_on_the_soft_preset_is_the_plain_sim2sim_run_and_softer_floors_d
 
 def _grid(rate: float, worlds: int = 10) -> dict:
     n = round(rate * worlds)
-    return {"nominal": {"successes": n, "worlds": worlds, "rate": n / worlds, "ci95": [0.0, 1.0], "settings": dict(R.NOMINAL)}}
+    return {"nominal": {"successes": n, "worlds": worlds, "rate": n / worlds, "ci95": [0.0, 1.0],
+                        "settings": dict(R.NOMINAL)}}
 
 
 def test_grid_from_files_reads_them_as_written_and_names_what_is_wrong(tmp_path):
@@ -132,7 +133,8 @@ def test_grid_from_cli_writes_the_tables_of_the_files_without_evaluating(tmp_pat
     p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
     table = (tmp_path / "out" / "robustness.md").read_text()
-    assert "| cell | paper | robust |" in table and "| nominal | 30.0 % [0.0, 100.0] (10) | 90.0 % [0.0, 100.0] (10) |" in table
+    assert "| cell | paper | robust |" in table
+    assert "| nominal | 30.0 % [0.0, 100.0] (10) | 90.0 % [0.0, 100.0] (10) |" in table
     bad = subprocess.run(cmd[:2] + ["--grid-from", str(a), "--cells", "nominal"], cwd=ROOT, capture_output=True,
                          text=True, timeout=120)
     assert bad.returncode == 2 and "--cells with --grid-from" in bad.stderr

@@ -15,7 +15,9 @@
 #   STAGES="complete ablation"           which reward(s) to train: complete (g1_*), ablation (tracking only);
 #                                        robust: the one-stage g1_robust task (HARD_ARGS apply), evaluated on the
 #                                        soft floor and over tools/robustness.py's grid (STAT_WORLDS a cell;
-#                                        GRID_ARGS, e.g. "--device cpu --steps 5", pass through)
+#                                        GRID_ARGS, e.g. "--device cpu --steps 5", pass through);
+#                                        robust_staged: hard -> randomised, g1_hard with the proprioceptive actor
+#                                        (obs=proprio, HARD_ARGS) then g1_robust from it (SOFT_ARGS), evaluated alike
 #   INIT=<checkpoint>                    start the complete-reward hard stage from it (init_checkpoint=), e.g.
 #                                        policies/g1_hard_default.pt; the ablation always starts from scratch
 #                                        (warm-started from a complete-reward policy it would not be an ablation)
@@ -33,8 +35,12 @@ RESULTS=${RESULTS:-logs/reproduce/$NAME}
 STAGES=${STAGES:-complete ablation}
 T0=$SECONDS
 for s in $STAGES; do
-  case $s in complete|ablation|robust) ;; *) echo "[reproduce] unknown stage '$s' in STAGES (known: complete, ablation, robust)" >&2; exit 2 ;; esac
+  case $s in complete|ablation|robust|robust_staged) ;;
+    *) echo "[reproduce] unknown stage '$s' in STAGES (known: complete, ablation, robust, robust_staged)" >&2; exit 2 ;; esac
 done
+if [[ " $STAGES " == *" robust "* && " $STAGES " == *" robust_staged "* ]]; then
+  echo "[reproduce] STAGES: robust and robust_staged both train \$RESULTS/robust; give each its own RESULTS" >&2; exit 2
+fi
 mkdir -p "$RESULTS"
 
 budget() {  # seconds a command may still take (DEADLINE unset: 0 = no limit); fails when under 20 s
@@ -80,6 +86,9 @@ for s in $STAGES; do
     ablation) if [ -n "${INIT:-}" ]; then echo "[reproduce] INIT=$INIT: complete-reward stage only; the ablation starts from scratch"; fi
               pair track ablation_track_only ablation_track_only_soft ;;
     robust)   train "$RESULTS/robust" task=g1_robust motion="$MOTION" ${HARD_ARGS:-} ;;
+    robust_staged)
+              train "$RESULTS/proprio_hard" task=g1_hard obs=proprio motion="$MOTION" ${HARD_ARGS:-}
+              train "$RESULTS/robust" task=g1_robust motion="$MOTION" init_checkpoint="$RESULTS/proprio_hard" ${SOFT_ARGS:-} ;;
   esac
 done
 
@@ -94,7 +103,7 @@ if [[ " $STAGES " == *" complete "* ]]; then
     video=false snapshots=0 label=complete_reward_noisy
   tables+=("$RESULTS/play_g1_soft" "$RESULTS/stat_g1_soft" "$RESULTS/play_g1_hard")
 fi
-if [[ " $STAGES " == *" robust "* ]]; then
+if [[ " $STAGES " == *" robust "* || " $STAGES " == *" robust_staged "* ]]; then
   play "$RESULTS/play_robust" checkpoint="$RESULTS/robust" floor=soft label=robust
   play "$RESULTS/stat_robust" checkpoint="$RESULTS/robust" floor=soft num_envs="${STAT_WORLDS:-1000}" noise=train \
     video=false snapshots=0 label=robust_noisy

@@ -32,6 +32,8 @@
 #   track     the tracking-only ablation on the clip (the paper's ablation is on the clip)
 #   robust    the g1_robust task on the default motion (issue: beyond the paper): one stage, evaluated on the soft
 #             floor and over tools/robustness.py's grid (STAGES=robust of reproduce.sh)
+#   robust_staged  hard -> randomised: g1_hard with the proprioceptive actor (obs=proprio), then g1_robust from it
+#             (STAGES=robust_staged; g1_robust from scratch, seed 1, still lay on the floor at iteration 740 of 2000)
 #   roll      the second shipped motion (motions/roll_standup.csv: roll onto the front, hands and knees, rise), the
 #             paper's protocol like default; the issue asks for it trained the same way and shipped if it stands
 # WORLDS=N (the tasks' num_envs: 4096) trains every stage at N worlds with the same samples and the same
@@ -65,7 +67,7 @@ PY
 ) || exit 2
   SCALE_EVERY=${SCALE_EVERY//,/ }; TAG="_w$WORLDS"
 fi
-KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust"  # the cells below
+KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust robust_staged"  # the cells below
 cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args>|<every-stage args>"
   case $1 in
     default)  echo "default|complete|||" ;;
@@ -84,6 +86,7 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args
     track)    echo "$CLIP|ablation|||" ;;
     roll)     echo "motions/roll_standup.csv|complete|||" ;;
     robust)   echo "default|robust|||" ;;
+    robust_staged) echo "default|robust_staged|||" ;;
     *) echo "[study] unknown cell '$1' (known: $KNOWN)" >&2
        return 2 ;;
   esac
