@@ -95,7 +95,7 @@ def test_robust_stage_trains_g1_robust_and_fills_its_grid_then_skips_it(tmp_path
     assert "initialised from" not in log  # from scratch: the paper's policies observe another observation
     assert OmegaConf.load(out / "robust" / "config.yaml").task_name == "g1_robust"
     assert {"robust/model_1.pt"} <= set(checkpoints(out)) and not (out / "g1_hard").exists()
-    grid = json.loads((out / "robustness" / "robustness.json").read_text())["robust"]
+    grid = json.loads((out / "robustness" / "robustness.json").read_text())["rep"]  # labelled as RESULTS' folder
     assert len(grid) == 21 and all(r["worlds"] == 2 for r in grid.values())
     assert "robust" in (out / "table.md").read_text() and (out / "stat_robust" / "metrics.json").is_file()
     first = checkpoints(out)
@@ -122,4 +122,4 @@ def test_robust_staged_starts_g1_robust_from_a_proprioceptive_hard_stage(tmp_pat
     assert robust.task_name == "g1_robust" and robust.seed == 7 and hard.seed == 1  # SOFT_ARGS: the robust stage only
     assert f"initialised from {out / 'proprio_hard'}" in log
     assert {"proprio_hard/model_1.pt", "robust/model_1.pt"} <= set(checkpoints(out))
-    assert len(json.loads((out / "robustness" / "robustness.json").read_text())["robust"]) == 21
+    assert len(json.loads((out / "robustness" / "robustness.json").read_text())["rep"]) == 21

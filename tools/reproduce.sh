@@ -14,8 +14,10 @@
 #   PLAY_ARGS, STAT_WORLDS               extra play.py overrides; worlds of the noisy evaluation (1000)
 #   STAGES="complete ablation"           which reward(s) to train: complete (g1_*), ablation (tracking only);
 #                                        robust: the one-stage g1_robust task (HARD_ARGS apply), evaluated on the
-#                                        soft floor and over tools/robustness.py's grid (STAT_WORLDS a cell;
-#                                        GRID_ARGS, e.g. "--device cpu --steps 5", pass through);
+#                                        soft floor and over tools/robustness.py's grid (STAT_WORLDS a cell,
+#                                        labelled with RESULTS' folder name, so that two runs' robustness.json
+#                                        go side by side with --grid-from; GRID_ARGS, e.g. "--device cpu
+#                                        --steps 5", pass through);
 #                                        robust_staged: hard -> randomised, g1_hard with the proprioceptive actor
 #                                        (obs=proprio, HARD_ARGS) then g1_robust from it (SOFT_ARGS), evaluated alike
 #   INIT=<checkpoint>                    start the complete-reward hard stage from it (init_checkpoint=), e.g.
@@ -109,7 +111,7 @@ if [[ " $STAGES " == *" robust "* || " $STAGES " == *" robust_staged "* ]]; then
     video=false snapshots=0 label=robust_noisy
   tables+=("$RESULTS/play_robust" "$RESULTS/stat_robust")
   if [ -f "$RESULTS/robustness/robustness.json" ]; then echo "[reproduce] $RESULTS/robustness: done, skipped"
-  else run "$RESULTS/robustness" python tools/robustness.py --policy robust="$RESULTS/robust" \
+  else run "$RESULTS/robustness" python tools/robustness.py --policy "$(basename "$RESULTS")=$RESULTS/robust" \
          --num-envs "${STAT_WORLDS:-1000}" --out "$RESULTS/robustness" ${GRID_ARGS:-}; fi
 fi
 python tools/compare.py "${tables[@]}" --paper | tee "$RESULTS/table.md"
