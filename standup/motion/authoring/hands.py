@@ -47,17 +47,31 @@ def _arm_qadr(ctx: Ctx, side: str) -> np.ndarray:
     return np.array([7 + ctx.names.index(f"{side}_{j}_joint") for j in ARM_JOINTS])
 
 
+def _spot(ctx: Ctx, side: str) -> np.ndarray:
+    """(x, y) [m] of one side's hand capsule centre in the pose ``ctx.d`` holds."""
+    return ctx.d.geom_xpos[ctx.geoms[_geom_cols(ctx, side, ("hand",))[0]], :2]
+
+
 def spots(ctx: Ctx, q: np.ndarray) -> np.ndarray:
     """(2, 2): the floor spot (x, y) [m] of the left and the right hand in pose ``q``."""
     ctx.fk(q)
-    return np.stack([ctx.d.geom_xpos[ctx.geoms[_geom_cols(ctx, s, ("hand",))[0]], :2] for s in SIDES])
+    return np.stack([_spot(ctx, s) for s in SIDES])
 
 
 def hand_error(ctx: Ctx, q: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """(2, 3): per hand, its spot minus the target (x, y) and its lowest point's height [m]."""
-    low = ctx.lowest(q)
-    return np.array([np.r_[ctx.d.geom_xpos[ctx.geoms[_geom_cols(ctx, s, ("hand",))[0]], :2] - targets[k],
-                           low[_geom_cols(ctx, s, ("hand", "wrist"))].min()] for k, s in enumerate(SIDES)])
+    low = ctx.lowest(q)  # also the forward kinematics that _spot reads
+    return np.array([np.r_[_spot(ctx, s) - targets[k], low[_geom_cols(ctx, s, ("hand", "wrist"))].min()]
+                     for k, s in enumerate(SIDES)])
+
+
+def hands_by(spec: dict) -> float:
+    """A ``hands`` key pose's ``hands_by``: the fraction of its segment by which the hands reach their spots
+    (``hold``, ``slide``; default 1) or up to which they stay on the first ones (``release``; default 0.5)."""
+    by = float(spec.get("hands_by", 0.5 if spec.get("hands") == "release" else 1.0))
+    if not 0.0 < by <= 1.0:
+        raise ValueError(f"key pose {spec['name']!r}: hands_by: {by:g}, expected a fraction in (0, 1]")
+    return by
 
 
 def segment_spots(spec: dict, spots_a: np.ndarray, spots_b: np.ndarray, u: float) -> np.ndarray | None:
@@ -68,9 +82,7 @@ def segment_spots(spec: dict, spots_a: np.ndarray, spots_b: np.ndarray, u: float
     mode = spec.get("hands")
     if mode is None:
         return None
-    by = float(spec.get("hands_by", 0.5 if mode == "release" else 1.0))
-    if not 0.0 < by <= 1.0:
-        raise ValueError(f"key pose {spec['name']!r}: hands_by: {by:g}, expected a fraction in (0, 1]")
+    by = hands_by(spec)
     if mode == "release":
         return spots_a if u <= by else None
     w = float(smootherstep(u / by))
@@ -80,7 +92,7 @@ def segment_spots(spec: dict, spots_a: np.ndarray, spots_b: np.ndarray, u: float
 def release(ctx: Ctx, held: np.ndarray, q: np.ndarray, spec: dict, u: float) -> np.ndarray:
     """``q`` with its arms blended from ``held``'s (the last frame on the spots) to its own angles, smoothly
     over the rest of a ``release`` segment after ``hands_by``."""
-    by = float(spec.get("hands_by", 0.5))
+    by = hands_by(spec)
     w = float(smootherstep((u - by) / (1.0 - by))) if by < 1.0 else 1.0
     q = q.copy()
     for side in SIDES:
