@@ -33,7 +33,9 @@
 #   robust    the g1_robust task on the default motion (issue: beyond the paper): one stage, evaluated on the soft
 #             floor and over tools/robustness.py's grid (STAGES=robust of reproduce.sh)
 #   robust_staged  hard -> randomised: g1_hard with the proprioceptive actor (obs=proprio), then g1_robust from it
-#             (STAGES=robust_staged; g1_robust from scratch, seed 1, still lay on the floor at iteration 740 of 2000)
+#             for 800 iterations instead of the task's 2000 (78.6 M samples: a fine-tune from a standing policy, its
+#             ranges widening over those 800; STAGES=robust_staged; g1_robust from scratch, seed 1, still lay on the
+#             floor at iteration 740 of 2000)
 #   roll      the second shipped motion (motions/roll_standup.csv: roll onto the front, hands and knees, rise), the
 #             paper's protocol like default; the issue asks for it trained the same way and shipped if it stands
 # WORLDS=N (the tasks' num_envs: 4096) trains every stage at N worlds with the same samples and the same
@@ -86,7 +88,7 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args
     track)    echo "$CLIP|ablation|||" ;;
     roll)     echo "motions/roll_standup.csv|complete|||" ;;
     robust)   echo "default|robust|||" ;;
-    robust_staged) echo "default|robust_staged|||" ;;
+    robust_staged) echo "default|robust_staged||agent.max_iterations=800|" ;;
     *) echo "[study] unknown cell '$1' (known: $KNOWN)" >&2
        return 2 ;;
   esac
