@@ -300,7 +300,11 @@ def test_pack_results_keeps_the_small_files_and_the_newest_checkpoint_of_each_st
 FAKE_MPS = """#!/usr/bin/env bash
 # a stand-in for nvidia-cuda-mps-control: -d starts the 'daemon' (a state file), stdin commands talk to it
 state="$(dirname "$0")/daemon"
-if [ "${1:-}" = -d ]; then echo "-d" >> "$state.log"; touch "$state"; exit 0; fi
+if [ "${1:-}" = -d ]; then echo "-d" >> "$state.log"
+  # daemon.starting: another process's daemon, not answering yet; daemon.broken: -d fails for another reason
+  if [ -f "$state.starting" ]; then echo "An instance of this daemon is already running" >&2; exit 1; fi
+  if [ -f "$state.broken" ]; then echo "cannot open the GPU" >&2; exit 1; fi
+  touch "$state"; exit 0; fi
 read -r cmd
 echo "$cmd" >> "$state.log"
 if [ ! -f "$state" ]; then echo "Cannot find MPS control daemon process"; exit 1; fi
@@ -333,6 +337,24 @@ def test_mps_daemon_starts_and_stops_only_a_daemon_it_started(fake_mps):
     with mps_daemon("off") as on:
         assert not on
     assert (fake_mps / "daemon.log").read_text().split()[3:] == ["get_server_list"]  # 'off' never asked
+
+
+def test_mps_start_while_another_process_starts_the_daemon(fake_mps, capsys):
+    """Studies started together: the daemon another one just started does not answer yet, and '-d' says it
+    is already running: in use, not started (so never stopped) here, no error. Any other failure of '-d' is
+    an error that names it."""
+    from standup.jobs.mps import main, mps_daemon
+
+    (fake_mps / "daemon.starting").touch()
+    with mps_daemon("on") as on:
+        assert on
+    assert (fake_mps / "daemon.log").read_text().split() == ["get_server_list", "-d"]  # no quit
+    assert main(["start"]) == 0 and capsys.readouterr().out == "running\n"  # what tools/study.sh reads
+    (fake_mps / "daemon.starting").unlink()
+    (fake_mps / "daemon.broken").touch()
+    with pytest.raises(RuntimeError, match=r"-d failed \(rc 1\): cannot open the GPU"):
+        with mps_daemon("on"):
+            pass
 
 
 def test_mps_on_without_the_control_program_says_what_is_missing(monkeypatch, tmp_path):

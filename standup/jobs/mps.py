@@ -37,12 +37,17 @@ def running(exe: str) -> bool:
 
 
 def start(exe: str) -> bool:
-    """Start the daemon unless one runs; True if this call started it."""
+    """Start the daemon unless one runs; True if this call started it. A daemon that another process started
+    a moment before may not answer yet while ``-d`` already refuses a second one ("An instance of this daemon
+    is already running": three studies started together, 2026-12-22): it is in use, not started here."""
     if running(exe):
         return False
     p = subprocess.run([exe, "-d"], capture_output=True, text=True, timeout=30, check=False)
     if p.returncode != 0:
-        raise RuntimeError(f"{CONTROL} -d failed (rc {p.returncode}): {(p.stderr or p.stdout).strip()}")
+        why = (p.stderr or p.stdout).strip()
+        if "already running" in why.lower():
+            return False
+        raise RuntimeError(f"{CONTROL} -d failed (rc {p.returncode}): {why}")
     return True
 
 
