@@ -27,10 +27,10 @@ def main(argv=None):
     if not path.is_file():
         p.error(f"{path}: no such file (tools/play.py writes rollout.npz into its folder)")
 
-    from standup.config import RobotCfg
     from standup.eval.record import Rollout
     from standup.eval.trace import format_table, trace
     from standup.sim.floor import FloorCfg
+    from standup.sim.robot import RobotCfg
     from standup.sim.scene import RobotIndex, build_robot_model
 
     r = Rollout.load(path)
