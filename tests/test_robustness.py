@@ -138,3 +138,64 @@ def test_grid_from_cli_writes_the_tables_of_the_files_without_evaluating(tmp_pat
     bad = subprocess.run(cmd[:2] + ["--grid-from", str(a), "--cells", "nominal"], cwd=ROOT, capture_output=True,
                          text=True, timeout=120)
     assert bad.returncode == 2 and "--cells with --grid-from" in bad.stderr
+
+
+def _fake_grid(monkeypatch, tmp_path, calls):
+    """evaluate() with the physics replaced: a cell's 'successes' are drawn from the torch RNG the cell seeds, so a
+    resumed grid equals one run through only if every cell is evaluated from its own seed."""
+    import torch
+
+    ckpt = tmp_path / "model_5.pt"
+    ckpt.write_bytes(b"x" * 10)
+    monkeypatch.setattr("standup.jobs.play.checkpoint_and_config", lambda c: (Path(c), Path(c).with_suffix(".yaml")))
+    monkeypatch.setattr(R, "build_policy_env", lambda *a, **k: (object(), object(), None))
+    monkeypatch.setattr(R, "set_cell", lambda env, cell, phase: calls.append(cell.name))
+    monkeypatch.setattr(R, "success_of", lambda env, policy, steps: (int(torch.randint(0, 11, ()).item()), 10))
+    return {"paper": str(ckpt)}
+
+
+def test_a_killed_grid_continues_with_the_cells_not_done(monkeypatch, tmp_path):
+    calls = []
+    policies = _fake_grid(monkeypatch, tmp_path, calls)
+    cells = R.default_cells()[:4]
+    whole = R.evaluate(policies, cells, num_envs=10, log=None)
+    calls.clear()
+    progress = tmp_path / "out" / "robustness.partial.json"
+    first = R.evaluate(policies, cells[:2], num_envs=10, log=None, progress=progress)  # "killed" after two cells
+    assert calls == [c.name for c in cells[:2]] and progress.is_file()
+    calls.clear()
+    lines = []
+    resumed = R.evaluate(policies, cells, num_envs=10, log=lines.append, progress=progress)
+    assert calls == [c.name for c in cells[2:]]  # only the two not done
+    assert "2 of 4 cells done" in lines[0]
+    assert resumed == whole and resumed["paper"][cells[0].name] == first["paper"][cells[0].name]
+    assert json.loads(progress.read_text())["results"] == whole
+
+
+def test_a_partial_grid_of_other_settings_is_refused_by_name(monkeypatch, tmp_path):
+    calls = []
+    policies = _fake_grid(monkeypatch, tmp_path, calls)
+    progress = tmp_path / "robustness.partial.json"
+    R.evaluate(policies, R.default_cells()[:1], num_envs=10, log=None, progress=progress)
+    before = progress.read_text()
+    with pytest.raises(ValueError, match=r"other settings \(num_envs: .*'num_envs': 10.*'num_envs': 20"):
+        R.evaluate(policies, R.default_cells()[:2], num_envs=20, log=None, progress=progress)
+    Path(policies["paper"]).write_bytes(b"x" * 11)  # the run trained further: another checkpoint
+    with pytest.raises(ValueError, match=r"other settings \(policies"):
+        R.evaluate(policies, R.default_cells()[:2], num_envs=10, log=None, progress=progress)
+    assert progress.read_text() == before  # nothing lost
+    progress.write_text("{not json")
+    with pytest.raises(ValueError, match="not a partial grid"):
+        R.evaluate(policies, R.default_cells()[:2], num_envs=10, log=None, progress=progress)
+
+
+def test_a_subset_of_cells_keeps_the_other_cells_of_the_partial_grid(monkeypatch, tmp_path):
+    calls = []
+    policies = _fake_grid(monkeypatch, tmp_path, calls)
+    cells = R.default_cells()[:3]
+    progress = tmp_path / "robustness.partial.json"
+    R.evaluate(policies, cells[:2], num_envs=10, log=None, progress=progress)
+    part = R.evaluate(policies, [cells[0], cells[2]], num_envs=10, log=None, progress=progress)
+    saved = json.loads(progress.read_text())["results"]["paper"]
+    assert list(part["paper"]) == [cells[0].name, cells[2].name] and set(saved) == {c.name for c in cells}
+    assert not R.progress_within(progress, part) and R.progress_within(progress, {"paper": saved})

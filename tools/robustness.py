@@ -7,6 +7,9 @@
   python tools/robustness.py --policy paper=policies/g1_soft_default.pt --sim2sim   # + plain MuJoCo on 3 floors
   python tools/robustness.py --policy paper=policies/g1_soft_default.pt --sim2sim \
       --grid-from policies/results/robustness_g1_soft_default_h100.json   # the GPU's grid + sim-to-sim here
+
+Each cell is saved to <out>/robustness.partial.json as it is done: the same command after a kill (a time limit)
+continues with the cells not yet done; with other settings it stops and names them.
 """
 
 import argparse
@@ -60,20 +63,28 @@ def main(argv=None) -> int:
         policies[label] = path
     if a.grid_from and a.cells:
         p.error("--cells with --grid-from: the grid is read whole from the file")
+    progress = Path(a.out) / "robustness.partial.json"  # each cell as it is done: a killed run continues there
     if a.grid_from:
         try:
             results = R.load_results(a.grid_from, list(policies))
         except (OSError, ValueError) as e:
             p.error(str(e))
     else:
-        results = R.evaluate(policies, cells, num_envs=a.num_envs, device=a.device, steps=a.steps,
-                             push_phase=a.push_phase, seed=a.seed, obs_noise=not a.no_obs_noise)
+        try:
+            results = R.evaluate(policies, cells, num_envs=a.num_envs, device=a.device, steps=a.steps,
+                                 push_phase=a.push_phase, seed=a.seed, obs_noise=not a.no_obs_noise, progress=progress)
+        except ValueError as e:
+            if not str(e).startswith(str(progress)):
+                raise
+            p.error(str(e))
     print(R.markdown_table(results))
     s2s = None
     if a.sim2sim or a.sim2sim_timeconsts:
         s2s = R.sim2sim_softness(policies, a.out, a.sim2sim_timeconsts or R.SIM2SIM_TIMECONSTS)
         print(R.sim2sim_table(s2s))
     print("[robustness] wrote " + ", ".join(str(x) for x in R.write_outputs(results, a.out, s2s)))
+    if progress.is_file() and R.progress_within(progress, results):
+        progress.unlink()  # every cell it held is in robustness.json now
     return 0
 
 

@@ -133,27 +133,95 @@ def success_of(env, policy, steps: int | None = None) -> tuple[int, int]:
 
 def evaluate(policies: dict[str, str], cells: list[Cell] | None = None, num_envs: int = 1000, device: str = "auto",
              steps: int | None = None, push_phase: float = 0.4, seed: int = 0, obs_noise: bool = True,
-             log=print, **event_kw) -> dict:
-    """{policy label: {cell name: {"successes", "worlds", "rate", "ci95"}}} over ``cells`` (default all)."""
+             log=print, progress=None, **event_kw) -> dict:
+    """{policy label: {cell name: {"successes", "worlds", "rate", "ci95"}}} over ``cells`` (default all).
+
+    ``progress`` (a path, e.g. <out>/robustness.partial.json): each cell's result is written there as soon as it
+    is done, and a later call with the same settings takes the cells found there instead of evaluating them
+    again (each cell draws from its own seed, so a resumed grid equals one run through). A file written with
+    other settings is an error that names them; it is never mixed in."""
     import torch
 
     from standup.eval.metrics import wilson_interval
 
     cells = default_cells() if cells is None else cells
+    run = grid_run_settings(policies, num_envs, steps, push_phase, seed, obs_noise, event_kw)
+    done = load_progress(progress, run) if progress is not None else {}
+    if done and log:
+        log(f"[robustness] resumed from {progress}: "
+            f"{sum(c.name in done.get(lab, {}) for lab in policies for c in cells)} of {len(policies) * len(cells)} cells done")
     results: dict[str, dict] = {}
     for label, checkpoint in policies.items():
-        env, policy, _ = build_policy_env(checkpoint, num_envs, device, obs_noise=obs_noise, **event_kw)
         results[label] = {}
+        todo = [c for c in cells if c.name not in done.get(label, {})]
+        env = policy = None
+        if todo:
+            env, policy, _ = build_policy_env(checkpoint, num_envs, device, obs_noise=obs_noise, **event_kw)
         for i, cell in enumerate(cells):
+            if cell.name in done.get(label, {}):
+                results[label][cell.name] = done[label][cell.name]
+                continue
             torch.manual_seed(seed + i)  # the same draws for every policy in a cell
             set_cell(env, cell, push_phase)
             k, n = success_of(env, policy, steps)
             results[label][cell.name] = {"successes": k, "worlds": n, "rate": k / n, "ci95": list(wilson_interval(k, n)),
                                          "settings": cell.full()}
+            if progress is not None:
+                save_progress(progress, run, {lab: {**done.get(lab, {}), **results.get(lab, {})}
+                                              for lab in {**done, **results}})
             if log:
                 log(f"[robustness] {label:24s} {cell.name:28s} {k:5d}/{n} = {100 * k / n:5.1f} %")
         del env, policy
     return results
+
+
+def grid_run_settings(policies: dict[str, str], num_envs: int, steps, push_phase: float, seed: int, obs_noise: bool,
+                      event_kw: dict) -> dict:
+    """What a grid's results depend on, beside the cell: each policy's checkpoint file (a run folder resolved to
+    its newest model_<iter>.pt, with its size, so that a run trained further is not mixed with its old cells;
+    the path as given, so that a copy of the repository elsewhere continues the same grid),
+    worlds, horizon, push phase, seed, sensor noise and the start's noise."""
+    from standup.jobs.play import checkpoint_and_config
+
+    files = {}
+    for label, checkpoint in policies.items():
+        path, _ = checkpoint_and_config(checkpoint)
+        files[label] = {"checkpoint": str(path), "bytes": Path(path).stat().st_size}
+    return {"policies": files, "num_envs": int(num_envs), "steps": steps, "push_phase": float(push_phase),
+            "seed": int(seed), "obs_noise": bool(obs_noise), "events": {k: event_kw[k] for k in sorted(event_kw)}}
+
+
+def load_progress(path, run: dict) -> dict:
+    """The cells done so far by a grid run with the same ``run`` settings ({} if ``path`` does not exist)."""
+    path = Path(path)
+    if not path.is_file():
+        return {}
+    try:
+        data = json.loads(path.read_text())
+        saved, results = data["run"], data["results"]
+    except (json.JSONDecodeError, KeyError, TypeError) as e:
+        raise ValueError(f"{path}: not a partial grid of tools/robustness.py ({e}); delete it or give another --out") from None
+    if saved != run:
+        diff = sorted(k for k in set(saved) | set(run) if saved.get(k) != run.get(k))
+        raise ValueError(f"{path} holds a grid run with other settings ({', '.join(diff)}: "
+                         f"{ {k: saved.get(k) for k in diff} } there, { {k: run.get(k) for k in diff} } now); "
+                         "delete it to start again or give another --out")
+    return {lab: cells for lab, cells in results.items() if lab in run["policies"]}
+
+
+def progress_within(path, results: dict) -> bool:
+    """Whether every cell of the partial grid at ``path`` is in ``results`` (then it can go)."""
+    saved = json.loads(Path(path).read_text())["results"]
+    return all(cell in results.get(lab, {}) for lab, cells in saved.items() for cell in cells)
+
+
+def save_progress(path, run: dict, results: dict) -> None:
+    """Write the cells done so far (to a temporary file first, so that a kill mid-write leaves the old one)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps({"run": run, "results": results}, indent=1))
+    tmp.replace(path)
 
 
 def softness_floor(base, timeconst: float, friction: float = NOMINAL["friction"]):
