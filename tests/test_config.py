@@ -172,3 +172,21 @@ def test_visual_only_geoms_from_the_command_line():
     assert [int(m.geom_contype[m.geom(n).id]) for n in hands] == [0, 0]
     assert int(m.geom_contype[m.geom("left_wrist_collision").id]) == 1  # the wrist still collides
     assert list(to_task(compose("config")).env.robot.visual_only) == []  # the default: every geom collides
+
+
+def test_auto_init_is_the_shipped_hard_stage_with_the_tasks_actor_observation():
+    """init_checkpoint=auto: g1_soft fine-tunes policies/g1_hard_default.pt (the paper's observation), g1_robust
+    the proprioceptive policies/g1_hard_proprio_default.pt, whose actor terms are g1_robust's (it adds sensor noise)."""
+    from standup.jobs.train import observation_differences
+
+    robust = tasks.make_task("g1_robust")
+    assert robust.init_checkpoint == "auto" and robust.agent.max_iterations == 800
+    init = resolve_init_checkpoint("auto", "default", "g1_robust")
+    assert Path(init).name == "g1_hard_proprio_default.pt"
+    diffs = observation_differences(init, robust)
+    assert diffs and all(d.startswith("policy.noise.") for d in diffs), diffs
+    soft = resolve_init_checkpoint("auto", "default", "g1_soft")
+    assert Path(soft).name == "g1_hard_default.pt" and observation_differences(soft, tasks.make_task("g1_soft")) == []
+    assert any(d.startswith("policy.terms") for d in observation_differences(soft, robust))  # the paper's actor
+    with pytest.raises(ValueError, match="g1_hard_proprio_default.pt"):
+        resolve_init_checkpoint("auto", "/data/clip.csv", "g1_robust")

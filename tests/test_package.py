@@ -91,7 +91,10 @@ def test_package_data_covers_what_the_tools_read():
               "policies/g1_soft_default.yaml", "policies/g1_hard_default.pt", "policies/g1_hard_default.yaml",
               *[f"policies/exported/{n}/policy.{e}" for n in ("g1_soft_default", "g1_hard_default")
                 for e in ("onnx", "pt", "json")],
-              f"policies/{SHIPPED_HARD}", f"policies/{Path(SHIPPED_HARD).with_suffix('.yaml')}"]  # init_checkpoint=auto
+              "policies/g1_robust_default.pt", "policies/g1_robust_default.yaml",
+              *[f"policies/exported/g1_robust_default/policy.{e}" for e in ("onnx", "pt", "json")],
+              *[f"policies/{n}" for name in SHIPPED_HARD.values()
+                for n in (name, Path(name).with_suffix(".yaml").name)]]  # init_checkpoint=auto
     for rel in needed:
         assert (ROOT / rel).is_file() and shipped(rel), rel
     assert not shipped("policies/bones_bal_rsi_g1_soft.pt") and not shipped("policies/results/table.md")

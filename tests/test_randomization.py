@@ -243,3 +243,28 @@ def test_widen_range_curriculum_widens_what_the_next_reset_draws(env):
     finally:
         e.common_step_counter, e.training_horizon = 0, 0
         e.reset()
+
+
+def test_widen_range_reaches_the_full_range_at_until_and_holds_it():
+    """until=0.5: half-way widened at a quarter of training, the full range from half-way on; a bad until is refused."""
+    import dataclasses
+    from types import SimpleNamespace
+
+    from standup.managers.terms import EventTermCfg
+    from standup.mdp.curriculum import widen_range
+
+    cfgs = {"push": EventTermCfg("push_horizontal", {"speed_range": [0.0, 0.1]}, mode="interval")}
+    mgr = SimpleNamespace(get_term_cfg=cfgs.__getitem__, set_term_cfg=cfgs.__setitem__)
+    progress = {"p": 0.25}
+    env = SimpleNamespace(event_manager=mgr, training_progress=lambda: progress["p"])
+    kw = dict(term="push", param="speed_range", start=[0.0, 0.1], end=[0.0, 0.5])
+    assert widen_range(env, **kw, until=0.5) == pytest.approx(0.3)
+    assert cfgs["push"].params["speed_range"] == pytest.approx([0.0, 0.3])
+    for p in (0.5, 0.8, 1.0):
+        progress["p"] = p
+        assert widen_range(env, **kw, until=0.5) == pytest.approx(0.5)
+    progress["p"] = 0.25
+    assert widen_range(env, **kw) == pytest.approx(0.2)  # until 1 (the default): linear over the whole run
+    assert dataclasses.asdict(cfgs["push"])["mode"] == "interval"  # the rest of the term untouched
+    with pytest.raises(ValueError, match="until=0.0"):
+        widen_range(env, **kw, until=0.0)

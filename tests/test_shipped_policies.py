@@ -59,6 +59,30 @@ def test_shipped_default_pair_observes_the_last_action_without_delay():
     assert shipped_config("g1_soft_default").agent.max_iterations == 100
 
 
+def test_shipped_robust_pair_is_the_staged_recipe_with_a_proprioceptive_actor():
+    """g1_hard_proprio_default: g1_hard with obs=proprio, 720 iterations; g1_robust_default: g1_robust fine-tuned from
+    it for the task's 800 (policies/README.md); neither actor observes root height, world position or velocity."""
+    from standup.jobs.train import to_task
+
+    hard, robust = shipped_config("g1_hard_proprio_default"), shipped_config("g1_robust_default")
+    assert (hard.task_name, hard.obs, hard.agent.max_iterations) == ("g1_hard", "proprio", 720)
+    assert (robust.task_name, robust.agent.max_iterations) == ("g1_robust", 800)
+    assert robust.init_checkpoint.endswith("proprio_hard") and robust.seed == hard.seed == 1
+    for cfg in (hard, robust):
+        actor = to_task(cfg).env.observations["policy"].terms
+        assert {"gravity", "joint_pos", "last_action"} <= set(actor) and not {"qpos", "qvel"} & set(actor), list(actor)
+
+
+def test_shipped_robust_policy_stands_on_a_randomised_soft_world(tmp_path):
+    """play.py keeps g1_robust's randomisation at its full ranges (floor, friction, masses, gains, latency, heading,
+    pushes): the one world of seed 0 stands (0.757 m, uprightness 0.994 here; policies/README.md)."""
+    m = play(tmp_path, f"checkpoint={POLICIES / 'g1_robust_default.pt'}", "floor=soft")
+    k = m["metrics"]
+    assert m["label"] == "g1_robust@soft" and m["reference_vs_training"] == "same"
+    assert abs(k["final_pelvis_height_m"] - STAND_HEIGHT) < 0.04, k["final_pelvis_height_m"]
+    assert k["final_uprightness"] > 0.98 and k["success_rate"] == 1.0, k
+
+
 def test_shipped_hard_policy_stands_leaning_on_hard_floor(tmp_path):
     """g1_hard_default (4096 worlds, 720 iterations, seed 1) stands on the hard floor with the pelvis
     pitched ~20 degrees (final uprightness 0.970 here, policies/README.md): a success (>= 0.95), short of
@@ -122,7 +146,8 @@ def test_clip_policy_stands_on_the_authors_clip(tmp_path):
 
 
 @pytest.mark.parametrize("name", ["g1_hard_default", "g1_soft_default", "ablation_track_only_soft",
-                                  "bones_bal_rsi_g1_hard", "bones_bal_rsi_g1_soft"])
+                                  "bones_bal_rsi_g1_hard", "bones_bal_rsi_g1_soft", "g1_hard_proprio_default",
+                                  "g1_robust_default"])
 def test_shipped_policies_record_the_reference_they_track(name, model):
     """Each shipped checkpoint keeps its reference's record: the default motion, or the authors' clip read with
     height=balanced and the arm fix solved frame by frame (hand_carry_s 0), which the carried fix is not."""

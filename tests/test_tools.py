@@ -251,6 +251,14 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
     assert robust.returncode == 0, robust.stderr
     assert robust.stdout.strip().startswith('STAGES="robust" RESULTS=logs/study/robust_seed3 ')
     assert robust.stdout.strip().endswith("reproduce.sh default") and "seed=3 " in robust.stdout
+    push = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="robust_push", SEEDS="1"),
+                          capture_output=True, text=True, timeout=60)  # staged, the push range full from half-way on
+    assert push.returncode == 0, push.stderr
+    assert 'STAGES="robust_staged" RESULTS=logs/study/robust_push_seed1 ' in push.stdout
+    assert 'HARD_ARGS="" SOFT_ARGS="+env.curriculum.push.params.until=0.5"' in push.stdout
+    scaled = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="robust_staged", WORLDS="8192"),
+                            capture_output=True, text=True, timeout=60)  # WORLDS scales g1_hard/g1_soft only
+    assert scaled.returncode == 2 and "run it without WORLDS" in scaled.stderr and not scaled.stdout
     missing = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="paper", CLIP="/no/clip.npz"),
                              capture_output=True, text=True, timeout=60)
     assert missing.returncode == 2 and "not found" in missing.stderr

@@ -13,13 +13,15 @@
 #                                        start frame drawn over the whole motion (the soft stage keeps the first 6)
 #   PLAY_ARGS, STAT_WORLDS               extra play.py overrides; worlds of the noisy evaluation (1000)
 #   STAGES="complete ablation"           which reward(s) to train: complete (g1_*), ablation (tracking only);
-#                                        robust: the one-stage g1_robust task (HARD_ARGS apply), evaluated on the
+#                                        robust: the g1_robust task in one stage from scratch, 2000 iterations
+#                                        (HARD_ARGS apply), evaluated on the
 #                                        soft floor and over tools/robustness.py's grid (STAT_WORLDS a cell,
 #                                        labelled with RESULTS' folder name, so that two runs' robustness.json
 #                                        go side by side with --grid-from; GRID_ARGS, e.g. "--device cpu
 #                                        --steps 5", pass through);
 #                                        robust_staged: hard -> randomised, g1_hard with the proprioceptive actor
-#                                        (obs=proprio, HARD_ARGS) then g1_robust from it (SOFT_ARGS), evaluated alike
+#                                        (obs=proprio, HARD_ARGS) then g1_robust from it (SOFT_ARGS; the task's
+#                                        800 iterations), evaluated alike: how policies/g1_robust_default.pt was made
 #   INIT=<checkpoint>                    start the complete-reward hard stage from it (init_checkpoint=), e.g.
 #                                        policies/g1_hard_default.pt; the ablation always starts from scratch
 #                                        (warm-started from a complete-reward policy it would not be an ablation)
@@ -87,7 +89,8 @@ for s in $STAGES; do
     complete) pair g1 g1_hard g1_soft "${INIT:-}" ;;
     ablation) if [ -n "${INIT:-}" ]; then echo "[reproduce] INIT=$INIT: complete-reward stage only; the ablation starts from scratch"; fi
               pair track ablation_track_only ablation_track_only_soft ;;
-    robust)   train "$RESULTS/robust" task=g1_robust motion="$MOTION" ${HARD_ARGS:-} ;;
+    robust)   # from scratch: the task's own default is the fine-tune of robust_staged (800 iterations)
+              train "$RESULTS/robust" task=g1_robust init_checkpoint=null agent.max_iterations=2000 motion="$MOTION" ${HARD_ARGS:-} ;;
     robust_staged)
               train "$RESULTS/proprio_hard" task=g1_hard obs=proprio motion="$MOTION" ${HARD_ARGS:-}
               train "$RESULTS/robust" task=g1_robust motion="$MOTION" init_checkpoint="$RESULTS/proprio_hard" ${SOFT_ARGS:-} ;;

@@ -30,12 +30,18 @@
 #   nohand    contact: the hands collide with nothing (env.robot.visual_only; the authors' rubber hand is a
 #             visual mesh), both stages and the evaluations (they read the run's config)
 #   track     the tracking-only ablation on the clip (the paper's ablation is on the clip)
-#   robust    the g1_robust task on the default motion (issue: beyond the paper): one stage, evaluated on the soft
-#             floor and over tools/robustness.py's grid (STAGES=robust of reproduce.sh)
+#   robust    the g1_robust task on the default motion (issue: beyond the paper) in one stage from scratch, 2000
+#             iterations, evaluated on the soft floor and over tools/robustness.py's grid (STAGES=robust of
+#             reproduce.sh; seed 1 still lay on the floor at iteration 740)
 #   robust_staged  hard -> randomised: g1_hard with the proprioceptive actor (obs=proprio), then g1_robust from it
-#             for 800 iterations instead of the task's 2000 (78.6 M samples: a fine-tune from a standing policy, its
-#             ranges widening over those 800; STAGES=robust_staged; g1_robust from scratch, seed 1, still lay on the
-#             floor at iteration 740 of 2000)
+#             for the task's 800 iterations (78.6 M samples: a fine-tune from a standing policy, its ranges widening
+#             over those 800; STAGES=robust_staged): how policies/g1_robust_default.pt was made (seed 1)
+#   robust_push  robust_staged with the push range at its full 0-0.5 m/s from half-way through the robust stage on
+#             (widen_range until=0.5) instead of only at its end: the shipped policy holds 79 % under a 0.5 m/s
+#             push and >= 97.8 % in every other grid cell. Its stage 1 may be the shipped one:
+#             mkdir -p logs/study/robust_push_seed1/proprio_hard; cp policies/g1_hard_proprio_default.pt
+#             logs/study/robust_push_seed1/proprio_hard/model_719.pt; cp policies/g1_hard_proprio_default.yaml
+#             logs/study/robust_push_seed1/proprio_hard/config.yaml
 #   roll      the second shipped motion (motions/roll_standup.csv: roll onto the front, hands and knees, rise), the
 #             paper's protocol like default; the issue asks for it trained the same way and shipped if it stands
 # WORLDS=N (the tasks' num_envs: 4096) trains every stage at N worlds with the same samples and the same
@@ -69,7 +75,7 @@ PY
 ) || exit 2
   SCALE_EVERY=${SCALE_EVERY//,/ }; TAG="_w$WORLDS"
 fi
-KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust robust_staged"  # the cells below
+KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust robust_staged robust_push"  # the cells below
 cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args>|<every-stage args>"
   case $1 in
     default)  echo "default|complete|||" ;;
@@ -88,13 +94,17 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args
     track)    echo "$CLIP|ablation|||" ;;
     roll)     echo "motions/roll_standup.csv|complete|||" ;;
     robust)   echo "default|robust|||" ;;
-    robust_staged) echo "default|robust_staged||agent.max_iterations=800|" ;;
+    robust_staged) echo "default|robust_staged|||" ;;
+    robust_push) echo "default|robust_staged||+env.curriculum.push.params.until=0.5|" ;;
     *) echo "[study] unknown cell '$1' (known: $KNOWN)" >&2
        return 2 ;;
   esac
 }
 for c in $CELLS; do  # every cell known and its motion there before anything starts
   spec=$(cell "$c") || exit 2
+  if [ -n "${WORLDS:-}" ] && [[ $spec == *"|robust"* ]]; then  # the scaled iterations are g1_hard's and g1_soft's
+    echo "[study] WORLDS=$WORLDS scales the paper's two stages; $c trains g1_robust: run it without WORLDS" >&2; exit 2
+  fi
   motion=${spec%%|*}
   if [ "$motion" != default ] && [ ! -f "$motion" ]; then echo "[study] $c: CLIP=$motion not found" >&2; exit 2; fi
 done

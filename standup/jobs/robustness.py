@@ -324,7 +324,7 @@ def heatmap(results: dict, path) -> Path:
 
     labels = list(results)
     fig, axes = plt.subplots(1, len(labels), figsize=(3.2 * len(labels) + 1, 3.6), squeeze=False)
-    for ax, lab in zip(axes[0], labels):
+    for k, (ax, lab) in enumerate(zip(axes[0], labels)):
         grid = floor_grid(results[lab])
         im = ax.imshow(100 * grid, vmin=0, vmax=100, cmap="viridis", origin="lower", aspect="auto")
         for i in range(grid.shape[0]):
@@ -335,7 +335,8 @@ def heatmap(results: dict, path) -> Path:
         ax.set_xticks(range(len(FRICTIONS)), [f"{m:g}" for m in FRICTIONS])
         ax.set_yticks(range(len(TIMECONSTS)), [f"{t:g}" for t in TIMECONSTS])
         ax.set_xlabel("floor friction")
-        ax.set_ylabel("floor time constant [s]")
+        if k == 0:  # one y label for the row: beside the next panel's ticks it would overlap them
+            ax.set_ylabel("floor time constant [s]")
         ax.set_title(lab, fontsize=9)
     fig.colorbar(im, ax=axes[0].tolist(), label="success [%]")
     path = Path(path)

@@ -19,9 +19,10 @@ from standup.jobs.training import StandUpRunner, dist_info, rsl_rl_cfg
 from standup.validate import validate
 
 TASK_KEYS = ("task_name", "env", "agent", "init_checkpoint")
-# init_checkpoint=auto: the shipped hard stage of the default pair, trained with the observation every new run
-# uses (last action a_{t-1}, policies/README.md).
-SHIPPED_HARD = "g1_hard_default.pt"
+# init_checkpoint=auto: the shipped hard stage a task fine-tunes, trained with the observation that task uses
+# (last action a_{t-1}, policies/README.md): the paper's for g1_soft (and any other task), the proprioceptive
+# actor (obs=proprio) for g1_robust.
+SHIPPED_HARD = {"g1_soft": "g1_hard_default.pt", "g1_robust": "g1_hard_proprio_default.pt"}
 
 
 def to_task(cfg: DictConfig) -> TaskCfg:
@@ -62,15 +63,16 @@ def apply_start(task: TaskCfg, start) -> None:
     START_STATES[name](task.env, **params)
 
 
-def resolve_init_checkpoint(value, motion: str) -> str | None:
+def resolve_init_checkpoint(value, motion: str, task_name: str = "g1_soft") -> str | None:
     if value in (None, "", "none", "null"):
         return None
     if value == "auto":
-        shipped = POLICIES / SHIPPED_HARD
+        name = SHIPPED_HARD.get(task_name, SHIPPED_HARD["g1_soft"])
+        shipped = POLICIES / name
         if motion != "default":
             raise ValueError(
-                "g1_soft fine-tunes a g1_hard policy, and the shipped one is for the default motion only: "
-                f"pass init_checkpoint=<your g1_hard run>/model_<iter>.pt for motion={motion!r} "
+                f"{task_name} fine-tunes a hard-stage policy, and the shipped one ({name}) is for the default motion "
+                f"only: pass init_checkpoint=<your g1_hard run>/model_<iter>.pt for motion={motion!r} "
                 "(or init_checkpoint=null to train from scratch)"
             )
         if not shipped.exists():
@@ -194,7 +196,7 @@ def run(cfg: DictConfig) -> Path:
         runner.resume(str(ckpt))
         print(f"[standup] resumed {ckpt} at iteration {runner.current_learning_iteration}", flush=True)
     else:
-        init = resolve_init_checkpoint(task.init_checkpoint, task.env.motion)
+        init = resolve_init_checkpoint(task.init_checkpoint, task.env.motion, task.task_name)
         if init:
             runner.init_from(init)
             print(f"[standup] initialised from {init}", flush=True)

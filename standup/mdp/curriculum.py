@@ -67,13 +67,14 @@ def anneal_first_frame(env, begin: float, until: float, hold: float = 0.0, term:
 
 
 @register("curriculum")
-def widen_range(env, term: str, param: str, start: list[float], end: list[float]) -> float:
-    """Event ``term``'s range parameter ``param`` = start + p (end - start), bound by bound (p: training
-    progress), e.g. a floor time constant range [0.02, 0.1] at the start widening to [0.02, 0.2].
-    Returns the range's width (logged as ``Curriculum/<name>``)."""
+def widen_range(env, term: str, param: str, start: list[float], end: list[float], until: float = 1.0) -> float:
+    """Event ``term``'s range parameter ``param`` = start + s (end - start), bound by bound, where s goes linearly
+    from 0 to 1 over training progress [0, ``until``] and stays 1 after (``until`` 1: the whole run), e.g. a floor
+    time constant range [0.02, 0.1] at the start widening to [0.02, 0.2]. ``until`` < 1 leaves the rest of the
+    run at the full range. Returns the range's width (logged as ``Curriculum/<name>``)."""
     if len(start) != len(end):
         raise ValueError(f"widen_range: start {list(start)} and end {list(end)} must have the same length")
-    p = env.training_progress()
-    value = [float(a) + p * (float(b) - float(a)) for a, b in zip(start, end)]
+    s = _held_ramp(env, 0.0, float(until), "widen_range")
+    value = [float(a) + s * (float(b) - float(a)) for a, b in zip(start, end)]
     _set_event_param(env, term, param, value)
     return value[-1] - value[0]
