@@ -170,6 +170,10 @@ def test_a_killed_grid_continues_with_the_cells_not_done(monkeypatch, tmp_path):
     assert "2 of 4 cells done" in lines[0]
     assert resumed == whole and resumed["paper"][cells[0].name] == first["paper"][cells[0].name]
     assert json.loads(progress.read_text())["results"] == whole
+    push = R.evaluate(policies, [c for c in R.default_cells() if c.settings.get("push")], num_envs=10, log=None,
+                      push_phase=0.6)["paper"]
+    assert [r["settings"]["push_phase"] for r in push.values()] == [0.6]  # a push cell says when it pushed
+    assert "push_phase" not in whole["paper"][cells[0].name]["settings"]
 
 
 def test_a_partial_grid_of_other_settings_is_refused_by_name(monkeypatch, tmp_path):

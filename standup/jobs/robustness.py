@@ -164,8 +164,11 @@ def evaluate(policies: dict[str, str], cells: list[Cell] | None = None, num_envs
             torch.manual_seed(seed + i)  # the same draws for every policy in a cell
             set_cell(env, cell, push_phase)
             k, n = success_of(env, policy, steps)
+            settings = cell.full()
+            if settings["push"]:  # when the push comes: the cell's name says only its size
+                settings["push_phase"] = float(push_phase)
             results[label][cell.name] = {"successes": k, "worlds": n, "rate": k / n, "ci95": list(wilson_interval(k, n)),
-                                         "settings": cell.full()}
+                                         "settings": settings}
             if progress is not None:
                 save_progress(progress, run, {lab: {**done.get(lab, {}), **results.get(lab, {})}
                                               for lab in {**done, **results}})
