@@ -151,15 +151,15 @@ def evaluate(policies: dict[str, str], cells: list[Cell] | None = None, num_envs
         log(f"[robustness] resumed from {progress}: "
             f"{sum(c.name in done.get(lab, {}) for lab in policies for c in cells)} of {len(policies) * len(cells)} cells done")
     results: dict[str, dict] = {}
+    saved = {lab: dict(c) for lab, c in done.items()}  # what the progress file holds: every cell done, any list
     for label, checkpoint in policies.items():
-        results[label] = {}
-        todo = [c for c in cells if c.name not in done.get(label, {})]
+        results[label], have = {}, done.get(label, {})
         env = policy = None
-        if todo:
+        if any(c.name not in have for c in cells):
             env, policy, _ = build_policy_env(checkpoint, num_envs, device, obs_noise=obs_noise, **event_kw)
         for i, cell in enumerate(cells):
-            if cell.name in done.get(label, {}):
-                results[label][cell.name] = done[label][cell.name]
+            if cell.name in have:
+                results[label][cell.name] = have[cell.name]
                 continue
             torch.manual_seed(seed + i)  # the same draws for every policy in a cell
             set_cell(env, cell, push_phase)
@@ -167,11 +167,10 @@ def evaluate(policies: dict[str, str], cells: list[Cell] | None = None, num_envs
             settings = cell.full()
             if settings["push"]:  # when the push comes: the cell's name says only its size
                 settings["push_phase"] = float(push_phase)
-            results[label][cell.name] = {"successes": k, "worlds": n, "rate": k / n, "ci95": list(wilson_interval(k, n)),
-                                         "settings": settings}
+            results[label][cell.name] = saved.setdefault(label, {})[cell.name] = {
+                "successes": k, "worlds": n, "rate": k / n, "ci95": list(wilson_interval(k, n)), "settings": settings}
             if progress is not None:
-                save_progress(progress, run, {lab: {**done.get(lab, {}), **results.get(lab, {})}
-                                              for lab in {**done, **results}})
+                save_progress(progress, run, saved)
             if log:
                 log(f"[robustness] {label:24s} {cell.name:28s} {k:5d}/{n} = {100 * k / n:5.1f} %")
         del env, policy
