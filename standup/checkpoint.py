@@ -100,3 +100,28 @@ def remove_stale_temporaries(run_dir: str | Path) -> list[Path]:
         f.unlink()
         print(f"[standup] removed {f} (a checkpoint write that was killed)", flush=True)
     return stale
+
+
+def widen_actor_history(actor: dict, inputs: int) -> dict:
+    """An actor state dict trained on a d-element observation, for an actor that takes ``inputs`` = H x d (the
+    same observation with a history of H steps, newest first: ``ObservationGroupCfg.history``). The normaliser's
+    statistics repeat for every step and the first layer reads the newest step only (zero weights on the older
+    ones), so the widened actor starts with the same actions; the fine-tune learns to use the history. An actor
+    of ``inputs`` already is returned as it is."""
+    mean = actor.get("obs_normalizer._mean")
+    weight = actor.get("mlp.0.weight")
+    if mean is None or weight is None:
+        raise ValueError("widen_actor_history: expected an rsl_rl MLP actor (obs_normalizer._mean, mlp.0.weight)")
+    d = int(mean.shape[-1])
+    if inputs == d:
+        return actor
+    if inputs % d or inputs < d:
+        raise ValueError(f"the checkpoint's actor takes {d} observation elements, this task's {inputs}: not a "
+                         f"history of whole steps of it (train the task from scratch: init_checkpoint=null)")
+    h = inputs // d
+    out = dict(actor)
+    for k in ("obs_normalizer._mean", "obs_normalizer._var", "obs_normalizer._std"):
+        if k in out:
+            out[k] = out[k].repeat(*([1] * (out[k].ndim - 1)), h)
+    out["mlp.0.weight"] = torch.cat([weight, weight.new_zeros(weight.shape[0], (h - 1) * d)], dim=1)
+    return out

@@ -27,6 +27,10 @@ class ObservationGroupCfg:
     # Sensor noise: term name -> std of zero-mean Gaussian noise added to that term's every element each step
     # (a term left out, or std 0, is exact). Evaluation may clear it.
     noise: dict[str, float] = field(default_factory=dict)
+    # Policy steps stacked, newest first: the group's output is [o_t, o_{t-1}, ..., o_{t-history+1}] (each o with
+    # its own sensor noise); a world's first observation after a reset stands in for the steps before it.
+    # 1: this step only (the paper). A history lets an actor without a velocity sensor infer one (a push).
+    history: int = 1
 
 
 @dataclass

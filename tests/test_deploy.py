@@ -244,6 +244,46 @@ def test_g1_robust_exports_its_actor_and_runs_in_plain_mujoco(tmp_path):
     assert d_first <= 1e-5, d_first  # measured 4.6e-8
 
 
+def test_a_history_policy_stacks_the_same_steps_in_plain_mujoco_as_in_the_warp_env():
+    """env.observations.policy.history=3 (g1_robust's actor): the Warp env and sim2sim (policy.json's "history")
+    feed the same stacked input at the reset (the first step in every slot) and after each step (newest first);
+    a layout whose size is not a whole number of stacked steps is refused."""
+    from standup.deploy import observation as O
+    from standup.deploy import sim2sim as S
+    from standup.deploy.spec import load_spec
+    from standup.envs.standup_env import StandUpEnv
+    from standup.jobs.play import build_task, checkpoint_and_config, set_reset_noise
+    from standup.sim import floor as F
+
+    _, cfg = checkpoint_and_config(str(ROOT / "policies" / "g1_robust_default.pt"))
+    task = build_task(cfg, {"floor": "hard"})
+    set_reset_noise(task, 0.0, 0.0, 1)
+    task.env.events = {k: v for k, v in task.env.events.items() if k in ("start_frame", "joint_noise", "velocity_noise")}
+    group = task.env.observations["policy"]
+    group.noise, group.history = {}, 3
+    env = StandUpEnv(task.env, num_envs=1, device="cpu")
+    env.auto_reset = False
+    spec = load_spec(ROOT / "policies" / "exported" / "g1_robust_default")
+    n = spec["observation"]["size"]
+    spec["observation"].update(size=3 * n, history=3)
+    O.check_layout(spec["observation"]["blocks"], 3 * n, 3)
+    sim = S.Sim2Sim(spec, F.preset("hard"), policy=None)
+    obs_w, obs_m = env.reset()["policy"][0].numpy(), sim.reset()
+    assert obs_m.shape == (3 * n,) and np.array_equal(obs_m[:n], obs_m[2 * n:])
+    assert np.abs(obs_w - obs_m).max() < 1e-5
+    actions = np.random.default_rng(0).uniform(-0.5, 0.5, (3, 29))
+    for a in actions:
+        obs_w = env.step(torch.as_tensor(a, dtype=torch.float32)[None])[0]["policy"][0].numpy()
+        prev_m, obs_m = obs_m, sim.step(a)
+        np.testing.assert_array_equal(obs_m[n:], prev_m[:2 * n])  # the older steps move down one slot
+        assert np.abs(obs_w - obs_m).max() < 1e-3, np.abs(obs_w - obs_m).max()
+    assert np.abs(obs_m[:n] - obs_m[n:2 * n]).max() > 1e-3  # the steps differ
+    with pytest.raises(ValueError, match="not a whole number of 2 stacked steps"):
+        O.check_layout(spec["observation"]["blocks"], 3 * n, 2)
+    with pytest.raises(ValueError, match="add up to"):
+        O.check_layout(spec["observation"]["blocks"], 2 * n, 1)
+
+
 def run_tool(*args, cwd=ROOT):
     p = subprocess.run([sys.executable, *args], cwd=cwd, capture_output=True, text=True, timeout=600, check=False)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]

@@ -101,6 +101,58 @@ def test_sensor_noise_is_per_term(model):
         ObservationGroup(terms, env, noise={"gravity": 0.1})
 
 
+def test_history_stacks_the_last_steps_newest_first_and_restarts_at_a_reset(model):
+    """history 3: [o_t, o_{t-1}, o_{t-2}] of the group's own vectors; a world whose episode has just begun
+    (episode_length_buf 0) holds its first vector in every slot, the others go on; a bad history is refused."""
+    env = _state(model, n=2)
+    env.episode_length_buf = torch.zeros(2, dtype=torch.long)
+    terms = {"joint_pos": t.T("joint_pos"), "phase": t.T("phase")}
+    single, stacked = ObservationGroup(terms, env), ObservationGroup(terms, env, history=3)
+    frames = []
+    for step in range(4):
+        if step:
+            env.qpos = env.qpos + 0.1
+            env.phase = env.phase + 0.01
+            env.episode_length_buf = env.episode_length_buf + 1
+        frames.append(single.compute())
+        out = stacked.compute()
+        want = [frames[max(0, step - k)] for k in range(3)]  # before the first step: the first vector
+        torch.testing.assert_close(out, torch.cat(want, dim=-1), rtol=0, atol=0)
+    env.qpos = env.qpos + 0.1
+    env.episode_length_buf = torch.tensor([0, 4])  # world 0 was reset this step
+    frame, out = single.compute(), stacked.compute().view(2, 3, -1)
+    torch.testing.assert_close(out[0], frame[0].expand(3, -1), rtol=0, atol=0)
+    torch.testing.assert_close(out[1], torch.stack([frame[1], frames[3][1], frames[2][1]]), rtol=0, atol=0)
+    assert out.shape[-1] == 30 and not torch.equal(out[1, 0], out[1, 1])
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match="history must be a whole number"):
+            ObservationGroup(terms, env, history=bad)
+
+
+def test_an_actor_widened_to_a_history_acts_on_the_newest_step_as_before(tmp_path):
+    """widen_actor_history (a fine-tune from a policy trained without the history): the shipped robust actor
+    widened to 3 steps gives the same actions whatever the older steps hold; sizes that are no whole history
+    of it are refused by name."""
+    from standup.checkpoint import widen_actor_history
+    from standup.deploy.export import actor_actions, load_actor
+
+    shipped = ROOT / "policies" / "g1_robust_default.pt"
+    saved = torch.load(shipped, weights_only=True)
+    d = saved["actor_state_dict"]["obs_normalizer._mean"].shape[-1]
+    torch.save(dict(saved, actor_state_dict=widen_actor_history(saved["actor_state_dict"], 3 * d)), tmp_path / "w.pt")
+    agent = tasks.make_task("g1_robust").agent
+    narrow, wide = load_actor(shipped, agent), load_actor(tmp_path / "w.pt", agent)
+    g = torch.Generator().manual_seed(0)
+    obs, older = torch.randn(8, d, generator=g), 3.0 * torch.randn(8, 2 * d, generator=g)
+    a = actor_actions(narrow, obs)
+    torch.testing.assert_close(actor_actions(wide, torch.cat([obs, older], dim=-1)), a, rtol=0, atol=1e-6)
+    assert a.abs().max() > 0.05
+    assert widen_actor_history(saved["actor_state_dict"], d) is saved["actor_state_dict"]
+    for bad in (d + 10, d // 2):
+        with pytest.raises(ValueError, match="not a history of whole steps"):
+            widen_actor_history(saved["actor_state_dict"], bad)
+
+
 def test_rsl_rl_gets_a_privileged_critic():
     assert obs_groups(["policy"]) == {"actor": ["policy"], "critic": ["policy"]}
     assert obs_groups(["policy", "critic"]) == {"actor": ["policy"], "critic": ["critic"]}

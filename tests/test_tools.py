@@ -2,6 +2,7 @@
 
 import json
 import os
+import time
 import shutil
 import subprocess
 import sys
@@ -256,12 +257,37 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
     assert push.returncode == 0, push.stderr
     assert 'STAGES="robust_staged" RESULTS=logs/study/robust_push_seed1 ' in push.stdout
     assert 'HARD_ARGS="" SOFT_ARGS="+env.curriculum.push.params.until=0.5"' in push.stdout
+    for cell, history in (("robust_push_wide", 1), ("robust_hist", 5)):  # their robust-stage overrides compose
+        line = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS=cell, SEEDS="1"),
+                              capture_output=True, text=True, timeout=60, check=True).stdout
+        task = composed_task(["task=g1_robust", *line.split('SOFT_ARGS="')[1].split('"')[0].split()])
+        push, widen = task.env.events["push"].params, task.env.curriculum["push"].params
+        assert (list(push["speed_range"]), list(push["phase_range"])) == ([0.0, 0.75], [0.2, 1.0]), cell
+        assert (list(widen["end"]), widen["until"]) == ([0.0, 0.75], 0.5), cell
+        assert task.env.observations["policy"].history == history and task.env.observations["critic"].history == 1
     scaled = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="robust_staged", WORLDS="8192"),
                             capture_output=True, text=True, timeout=60)  # WORLDS scales g1_hard/g1_soft only
     assert scaled.returncode == 2 and "run it without WORLDS" in scaled.stderr and not scaled.stdout
     missing = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="paper", CLIP="/no/clip.npz"),
                              capture_output=True, text=True, timeout=60)
     assert missing.returncode == 2 and "not found" in missing.stderr
+
+
+def composed_task(overrides: list[str]):
+    """The task tools/train.py would build from these command-line overrides."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from standup import tasks
+    from standup.jobs.train import to_task
+
+    tasks.register_configs()
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+            return to_task(compose("config", overrides=overrides))
+    finally:
+        GlobalHydra.instance().clear()
 
 
 def test_pack_results_keeps_the_small_files_and_the_newest_checkpoint_of_each_stage(tmp_path):
@@ -303,6 +329,24 @@ def test_pack_results_keeps_the_small_files_and_the_newest_checkpoint_of_each_st
     bad = subprocess.run(["bash", "tools/pack_results.sh", str(tmp_path / "nope"), str(tmp_path / "o")], cwd=ROOT,
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "is not a folder" in bad.stderr
+
+
+def test_pack_results_packs_the_folder_that_moved_last_first(tmp_path):
+    """A time limit may cut the pack short: the run written to last is packed first (not the alphabetical first,
+    e.g. a stale folder holding only a copied stage 1), and only whole archives appear in the output folder."""
+    root = tmp_path / "root"
+    for name, age_s in (("a_stale_seed1", 3600), ("b_running_seed2", 0), ("c_older_seed3", 600)):
+        (root / name / "sub").mkdir(parents=True)
+        f = root / name / "sub" / "metrics.jsonl"
+        f.write_text('{"iteration": 1}\n')
+        t = time.time() - age_s
+        os.utime(f, (t, t))
+    p = subprocess.run(["bash", "tools/pack_results.sh", str(root), str(tmp_path / "out")], cwd=ROOT,
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    order = [line.split("/")[-1].split(".tgz")[0] for line in p.stdout.splitlines() if line.startswith("[pack]")]
+    assert order == ["b_running_seed2", "c_older_seed3", "a_stale_seed1"]
+    assert sorted(x.name for x in (tmp_path / "out").iterdir()) == [f"{n}.tgz" for n in sorted(order)]
 
 
 FAKE_MPS = """#!/usr/bin/env bash

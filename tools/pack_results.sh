@@ -6,6 +6,8 @@
 # or TensorBoard event files. A stage that has reached its max_iterations keeps its weights without the
 # optimiser state (a third of the size: enough to play it and to fine-tune from it, as tools/ship_policy.py);
 # an unfinished one keeps its whole checkpoint, so resume= continues it.
+# The folders are packed newest first (by their newest file), each archive written as .<cell>.tgz.part and renamed
+# when whole: a pack cut short by a time limit has brought back the runs that moved last, and no truncated <cell>.tgz.
 #
 #   bash tools/pack_results.sh logs/study /tmp/back        # -> /tmp/back/default_w8192_seed1.tgz, ...
 #   tar xzf /tmp/back/default_w8192_seed1.tgz -C logs/study  # unpack: resume or evaluate as if run here
@@ -20,7 +22,14 @@ trap 'rm -rf "$SLIM"' EXIT
 cd "$(dirname "$0")/.." && REPO=$PWD && cd - > /dev/null
 source "$REPO/tools/stage_state.sh"  # last_iteration, stage_finished
 n=0
-for d in "$ROOT"/*/; do
+newest_first() {  # the folders under $1, the one holding the newest file first
+  local d
+  for d in "$1"/*/; do
+    [ -d "$d" ] || continue
+    printf '%s\t%s\n' "$(find "$d" -type f -printf '%T@\n' | sort -n | tail -1)" "$d"
+  done | sort -t$'\t' -k1,1gr | cut -f2-
+}
+while IFS= read -r d <&3; do  # fd 3: the commands inside may read stdin
   c=$(basename "$d") list=$(mktemp)
   (cd "$ROOT" && find "$c" -maxdepth 1 -type f -size -3M
    find "$c" -mindepth 2 -type f -size -3M \( -name '*.json' -o -name '*.jsonl' -o -name '*.yaml' -o -name '*.md' \
@@ -40,8 +49,8 @@ for d in "$ROOT"/*/; do
   done
   tar cf "$SLIM/$c.tar" -C "$ROOT" -T "$list"
   if [ ${#slim[@]} -gt 0 ]; then tar rf "$SLIM/$c.tar" -C "$SLIM" "${slim[@]}"; fi
-  gzip -c "$SLIM/$c.tar" > "$DEST/$c.tgz"; rm -f "$SLIM/$c.tar"
+  gzip -c "$SLIM/$c.tar" > "$DEST/.$c.tgz.part" && mv "$DEST/.$c.tgz.part" "$DEST/$c.tgz"; rm -f "$SLIM/$c.tar"
   echo "[pack] $DEST/$c.tgz: $(( $(wc -l < "$list") + ${#slim[@]} )) files (${#slim[@]} finished stages as weights only), $(du -h "$DEST/$c.tgz" | cut -f1)"
   rm -f "$list"; n=$((n + 1))
-done
+done 3< <(newest_first "$ROOT")
 if [ $n = 0 ]; then echo "[pack] nothing under $ROOT" >&2; exit 1; fi

@@ -42,6 +42,13 @@
 #             mkdir -p logs/study/robust_push_seed1/proprio_hard; cp policies/g1_hard_proprio_default.pt
 #             logs/study/robust_push_seed1/proprio_hard/model_719.pt; cp policies/g1_hard_proprio_default.yaml
 #             logs/study/robust_push_seed1/proprio_hard/config.yaml
+#   robust_push_wide  robust_push with pushes of 0-0.75 m/s (1.5x the grid's 0.5) at phases 0.2-1.0 (rising, and
+#             standing through the hold) instead of 0-0.5 m/s at 0.2-0.8: the shipped policy fell under a 0.5 m/s
+#             push at phase 0.8 in 9 of 50 worlds and under 0.3 m/s in 6 (outside its training window). Stage 1 as
+#             robust_push (copy the shipped one into logs/study/robust_push_wide_seed<s>/proprio_hard)
+#   robust_hist  robust_push_wide with the actor's observation stacked over its last 5 policy steps
+#             (env.observations.policy.history=5: it observes no velocity, a history lets it infer the push's);
+#             stage 2 starts from the shipped stage 1 widened to the history (standup.checkpoint.widen_actor_history)
 #   roll      the second shipped motion (motions/roll_standup.csv: roll onto the front, hands and knees, rise), the
 #             paper's protocol like default; the issue asks for it trained the same way and shipped if it stands
 # WORLDS=N (the tasks' num_envs: 4096) trains every stage at N worlds with the same samples and the same
@@ -75,7 +82,7 @@ PY
 ) || exit 2
   SCALE_EVERY=${SCALE_EVERY//,/ }; TAG="_w$WORLDS"
 fi
-KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust robust_staged robust_push"  # the cells below
+KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust robust_staged robust_push robust_push_wide robust_hist"  # the cells below
 cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args>|<every-stage args>"
   case $1 in
     default)  echo "default|complete|||" ;;
@@ -96,6 +103,8 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args
     robust)   echo "default|robust|||" ;;
     robust_staged) echo "default|robust_staged|||" ;;
     robust_push) echo "default|robust_staged||+env.curriculum.push.params.until=0.5|" ;;
+    robust_push_wide) echo "default|robust_staged||+env.curriculum.push.params.until=0.5 env.curriculum.push.params.end=[0.0,0.75] env.events.push.params.speed_range=[0.0,0.75] env.events.push.params.phase_range=[0.2,1.0]|" ;;
+    robust_hist) echo "default|robust_staged||+env.curriculum.push.params.until=0.5 env.curriculum.push.params.end=[0.0,0.75] env.events.push.params.speed_range=[0.0,0.75] env.events.push.params.phase_range=[0.2,1.0] env.observations.policy.history=5|" ;;
     *) echo "[study] unknown cell '$1' (known: $KNOWN)" >&2
        return 2 ;;
   esac

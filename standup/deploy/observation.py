@@ -118,8 +118,14 @@ def _func_params(term) -> tuple[str, dict]:
     return term.func, dict(term.params or {})
 
 
-def check_layout(blocks: list[dict], size: int) -> None:
-    """The blocks tile [0, size) in order, each with its term's size and parameters the block takes."""
+def check_layout(blocks: list[dict], size: int, history: int = 1) -> None:
+    """The blocks tile [0, size / history) in order, each with its term's size and parameters the block takes
+    (the input stacks ``history`` such vectors, newest first)."""
+    if isinstance(history, bool) or int(history) != history or history < 1:
+        raise ValueError(f"observation history must be a whole number of policy steps >= 1, got {history!r}")
+    if size % int(history):
+        raise ValueError(f"the policy input has {size} elements, not a whole number of {history} stacked steps")
+    size //= int(history)
     pos = 0
     for b in blocks:
         if b["term"] not in BLOCKS:
@@ -130,10 +136,26 @@ def check_layout(blocks: list[dict], size: int) -> None:
                              f"[{pos}, {pos + BLOCKS[b['term']].size})")
         pos = b["stop"]
     if pos != size:
-        raise ValueError(f"observation blocks add up to {pos}, the policy input has {size}")
+        raise ValueError(f"observation blocks add up to {pos}, the policy input has {size}"
+                         + (f" per step ({history} stacked)" if history > 1 else ""))
 
 
 def build(blocks: list[dict], state: State) -> np.ndarray:
     """The observation vector (float64) for ``state``, in the layout's order."""
     return np.concatenate([np.asarray(BLOCKS[b["term"]].fn(state, **(b.get("params") or {})), dtype=np.float64)
                            for b in blocks])
+
+
+class History:
+    """The stacked input of a policy trained with an observation history (``ObservationGroupCfg.history``):
+    [o_t, o_{t-1}, ..., o_{t-H+1}], newest first; after a reset every slot holds the first observation."""
+
+    def __init__(self, history: int):
+        self.history = int(history)
+        self.frames: list[np.ndarray] = []
+
+    def push(self, frame: np.ndarray, fresh: bool) -> np.ndarray:
+        """Add this step's ``frame`` (``fresh``: the first of an episode) and return the stacked input."""
+        frame = np.asarray(frame, dtype=np.float64)
+        self.frames = [frame] * self.history if fresh or not self.frames else [frame] + self.frames[:-1]
+        return np.concatenate(self.frames)

@@ -68,6 +68,7 @@ class Sim2Sim:
         self.q_low, self.q_high = np.asarray(act["q_low"]), np.asarray(act["q_high"])
         self.stand_qpos = np.asarray(rob["stand_qpos"])
         self.blocks = spec["observation"]["blocks"]
+        self.history = O.History(spec["observation"].get("history", 1))  # stacked steps (1: this one only)
         self.max_steps = math.ceil(self.motion.duration / self.dt) + int(round(spec["task"]["stand_time_s"] / self.dt))
         lim = spec["task"].get("termination_pelvis_height_m") or [-math.inf, math.inf]
         self.height_range = (float(lim[0]), float(lim[1]))
@@ -101,10 +102,14 @@ class Sim2Sim:
         mujoco.mj_forward(self.model, d)
         self.steps, self.action, self.prev_action = 0, np.zeros(self.model.nu), np.zeros(self.model.nu)
         self._set_reference()
-        return self.observation()
+        return self._stacked(self.observation(), fresh=True)
+
+    def _stacked(self, frame: np.ndarray, fresh: bool) -> np.ndarray:
+        return frame if self.history.history == 1 else self.history.push(frame, fresh)
 
     def observation(self) -> np.ndarray:
-        """policy.json's blocks from MjData: the IMU blocks read the pelvis (free root) orientation qpos[3:7] and its
+        """policy.json's blocks from MjData, this step's only (``reset`` and ``step`` return the policy's input, with
+        the history where it has one): the IMU blocks read the pelvis (free root) orientation qpos[3:7] and its
         pelvis-frame angular velocity qvel[3:6]. No sensor noise (policy.json's noise_std is training-time only)."""
         s = O.State(qpos=self.data.qpos.copy(), qvel=self.data.qvel.copy(), ref_qpos=self.ref_qpos,
                     ref_qvel=self.ref_qvel, stand_qpos=self.stand_qpos, phase=self.phase, action=self.action,
@@ -122,7 +127,7 @@ class Sim2Sim:
         self.steps += 1
         self.prev_action, self.action = self.action, a
         self._set_reference()
-        return self.observation()
+        return self._stacked(self.observation(), fresh=False)
 
     def terminated(self) -> bool:
         q, v = self.data.qpos, self.data.qvel

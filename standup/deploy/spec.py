@@ -39,7 +39,8 @@ def make_spec(task, model: mujoco.MjModel, motion, motion_file: Path, obs_size: 
     idx = RobotIndex.from_model(model)
     group = env.observations["policy"]  # the actor's input; a privileged "critic" group is training-only
     blocks = O.layout(group.terms, getattr(group, "noise", None))
-    O.check_layout(blocks, obs_size)
+    history = int(getattr(group, "history", 1))
+    O.check_layout(blocks, obs_size, history)
     if num_actions != model.nu:
         raise ValueError(f"the policy has {num_actions} outputs, the robot {model.nu} actuators")
     physics_dt = float(model.opt.timestep)
@@ -71,7 +72,9 @@ def make_spec(task, model: mujoco.MjModel, motion, motion_file: Path, obs_size: 
                    "reference_frame": "i_t = start + round(t * fps) with t = steps * control_dt (float32), "
                                       "held at the last frame; phase = i_t / (frames - 1)",
                    "episode_steps": math.ceil(motion.duration / control_dt) + int(round(env.stand_time / control_dt))},
-        "observation": {"size": obs_size, "dtype": "float32", "group": "policy", "blocks": blocks,
+        "observation": {"size": obs_size, "dtype": "float32", "group": "policy", "blocks": blocks, "history": history,
+                        "stacking": "the input is the blocks' vector of this policy step, then of the step before, ... "
+                                    "(history vectors, newest first); after a reset every one is the first step's",
                         "noise": "noise_std: the std of the Gaussian sensor noise added to each element of a block in "
                                  "training (domain randomisation); a runtime adds none",
                         "critic": "not exported" if "critic" in env.observations else "none (the actor's input)"},
@@ -109,6 +112,6 @@ def load_spec(path: str | Path) -> dict:
     spec = json.loads(path.read_text())
     if spec.get("format") != FORMAT:
         raise ValueError(f"{path}: format {spec.get('format')!r}, expected {FORMAT!r}")
-    O.check_layout(spec["observation"]["blocks"], spec["observation"]["size"])
+    O.check_layout(spec["observation"]["blocks"], spec["observation"]["size"], spec["observation"].get("history", 1))
     spec["_dir"] = str(path.parent)
     return spec

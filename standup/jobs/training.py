@@ -11,6 +11,7 @@ from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils.logger import Logger
 
 from standup.checkpoint import CKPT_RE, atomic_save, latest_checkpoint, load_checkpoint  # noqa: F401 (re-exported)
+from standup.checkpoint import widen_actor_history
 from standup.config import AgentCfg
 
 
@@ -326,9 +327,13 @@ class StandUpRunner(OnPolicyRunner):
             self.env.load_state_dict(infos["env_state"])
 
     def init_from(self, path: str) -> None:
-        """Fine-tuning start: actor, critic and observation normalisers; fresh optimiser and counter."""
-        self.load(path, load_cfg={"actor": True, "critic": True, "optimizer": False, "iteration": False},
-                  map_location=getattr(self, "device", "cpu"))
+        """Fine-tuning start: actor, critic and observation normalisers; fresh optimiser and counter. An actor
+        trained without the observation history this task's actor has is widened to it (``widen_actor_history``:
+        same actions at the start)."""
+        saved = load_checkpoint(path, map_location=getattr(self, "device", "cpu"))
+        inputs = int(self.alg.actor.state_dict()["obs_normalizer._mean"].shape[-1])
+        saved["actor_state_dict"] = widen_actor_history(saved["actor_state_dict"], inputs)
+        self.load_dict(saved, load_cfg={"actor": True, "critic": True, "optimizer": False, "iteration": False})
 
 
 def strip_checkpoint(src: str | Path, dst: str | Path) -> dict:

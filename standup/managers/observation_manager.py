@@ -13,9 +13,13 @@ class ObservationGroup(ManagerBase):
 
     kind = "observation"
 
-    def __init__(self, cfg: dict, env, noise: dict[str, float] | None = None):
+    def __init__(self, cfg: dict, env, noise: dict[str, float] | None = None, history: int = 1):
         super().__init__(cfg, env)
         self.noise = {k: float(v) for k, v in (noise or {}).items()}
+        if isinstance(history, bool) or int(history) != history or history < 1:
+            raise ValueError(f"observation history must be a whole number of policy steps >= 1, got {history!r}")
+        self.history = int(history)
+        self._stack: torch.Tensor | None = None  # (num_envs, history, d): o_t, o_{t-1}, ...
         for name, std in self.noise.items():
             if name not in self.terms:
                 raise ValueError(f"observation noise for {name!r}: no such term in the group; terms: {self.names}")
@@ -37,13 +41,28 @@ class ObservationGroup(ManagerBase):
         out = torch.cat(parts, dim=-1)
         # A world whose state went non-finite is terminated and reset this step; keep its
         # observation finite so the policy and the normaliser never see NaN.
-        return torch.nan_to_num(out, nan=0.0, posinf=0.0, neginf=0.0)
+        out = torch.nan_to_num(out, nan=0.0, posinf=0.0, neginf=0.0)
+        return out if self.history == 1 else self._stacked(out)
+
+    def _stacked(self, frame: torch.Tensor) -> torch.Tensor:
+        """Push this step's ``frame`` onto the history (call once per env step: the env computes its observation
+        once after each step and after a reset). Worlds whose episode has just begun (``episode_length_buf`` 0)
+        fill their whole history with it. Masked writes only (no host sync)."""
+        filled = frame.unsqueeze(1).expand(-1, self.history, -1)
+        if self._stack is None or self._stack.shape[-1] != frame.shape[-1]:
+            self._stack = filled.clone()
+        else:
+            fresh = (self.env.episode_length_buf == 0).view(-1, 1, 1)
+            shifted = torch.cat((frame.unsqueeze(1), self._stack[:, :-1]), dim=1)
+            self._stack = torch.where(fresh, filled, shifted)
+        return self._stack.reshape(frame.shape[0], -1)
 
 
 class ObservationManager:
     def __init__(self, groups: dict, env):
         self.env = env
-        self.groups = {group: ObservationGroup(gcfg.terms, env, getattr(gcfg, "noise", None))
+        self.groups = {group: ObservationGroup(gcfg.terms, env, getattr(gcfg, "noise", None),
+                                               getattr(gcfg, "history", 1))
                        for group, gcfg in groups.items()}
         self.dims = {group: value.shape[-1] for group, value in self.compute().items()}
 
@@ -62,5 +81,6 @@ class ObservationManager:
     def describe(self) -> str:
         lines = []
         for group, terms in self.groups.items():
-            lines.append(f"[{group}] {self.dims.get(group, '?')} dims: " + ", ".join(terms.names))
+            stack = f" (x{terms.history} policy steps, newest first)" if terms.history > 1 else ""
+            lines.append(f"[{group}] {self.dims.get(group, '?')} dims{stack}: " + ", ".join(terms.names))
         return "\n".join(lines)
