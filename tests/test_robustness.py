@@ -176,6 +176,23 @@ def test_a_killed_grid_continues_with_the_cells_not_done(monkeypatch, tmp_path):
     assert "push_phase" not in whole["paper"][cells[0].name]["settings"]
 
 
+def test_a_cell_draws_alike_in_the_whole_grid_and_alone(monkeypatch, tmp_path):
+    """--cells: a cell run alone (or in another order) draws what it draws in the whole grid; another push size
+    takes the push cell's place; cells differ from each other."""
+    calls = []
+    policies = _fake_grid(monkeypatch, tmp_path, calls)
+    grid = R.default_cells()
+    whole = R.evaluate(policies, grid, num_envs=10, log=None)["paper"]
+    for cell in (grid[16], grid[3], grid[-1]):
+        assert R.evaluate(policies, [cell], num_envs=10, log=None)["paper"][cell.name] == whole[cell.name], cell.name
+    backwards = R.evaluate(policies, grid[::-1], num_envs=10, log=None)["paper"]
+    assert backwards == whole
+    assert len({r["successes"] for r in whole.values()}) > 1
+    push3 = R.default_cells(0.3)[16]
+    assert push3.name == "push 0.3 m/s" and R.cell_seed(7, push3) == R.cell_seed(7, grid[16]) == 7 + 16
+    assert R.cell_seed(0, R.Cell("my cell", {"mass": 1.2})) >= 1000
+
+
 def test_a_partial_grid_of_other_settings_is_refused_by_name(monkeypatch, tmp_path):
     calls = []
     policies = _fake_grid(monkeypatch, tmp_path, calls)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -57,6 +58,16 @@ def default_cells(push_speed: float = 0.5) -> list[Cell]:
         Cell("latency 2 steps", {"latency": 2}),
     ]
     return cells
+
+
+def cell_seed(seed: int, cell: Cell) -> int:
+    """The torch seed of ``cell``'s draws (worlds' noise, push directions, ...): ``seed`` + the cell's place in the
+    full grid (``default_cells``, its push cell of any size), so that a cell draws the same whether it is run in
+    the whole grid, alone (``--cells``) or after a resume; a cell outside the grid gets a place from its name."""
+    names = [c.name for c in default_cells(cell.full()["push"] or 0.5)]
+    if cell.name in names:
+        return seed + names.index(cell.name)
+    return seed + 1000 + zlib.crc32(cell.name.encode()) % 100_000
 
 
 def eval_events(noise_q: float = 0.030, noise_qd: float = 0.100, start_frames: int = 6) -> dict:
@@ -138,8 +149,8 @@ def evaluate(policies: dict[str, str], cells: list[Cell] | None = None, num_envs
 
     ``progress`` (a path, e.g. <out>/robustness.partial.json): each cell's result is written there as soon as it
     is done, and a later call with the same settings takes the cells found there instead of evaluating them
-    again (each cell draws from its own seed, so a resumed grid equals one run through). A file written with
-    other settings is an error that names them; it is never mixed in."""
+    again (each cell draws from its own seed, ``cell_seed``, so a resumed grid, or a subset of its cells, equals
+    one run through). A file written with other settings is an error that names them; it is never mixed in."""
     import torch
 
     from standup.eval.metrics import wilson_interval
@@ -157,11 +168,11 @@ def evaluate(policies: dict[str, str], cells: list[Cell] | None = None, num_envs
         env = policy = None
         if any(c.name not in have for c in cells):
             env, policy, _ = build_policy_env(checkpoint, num_envs, device, obs_noise=obs_noise, **event_kw)
-        for i, cell in enumerate(cells):
+        for cell in cells:
             if cell.name in have:
                 results[label][cell.name] = have[cell.name]
                 continue
-            torch.manual_seed(seed + i)  # the same draws for every policy in a cell
+            torch.manual_seed(cell_seed(seed, cell))  # the same draws for every policy in a cell
             set_cell(env, cell, push_phase)
             k, n = success_of(env, policy, steps)
             settings = cell.full()
