@@ -2,10 +2,10 @@
 
 import json
 import os
-import time
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest

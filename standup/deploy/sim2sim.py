@@ -102,10 +102,7 @@ class Sim2Sim:
         mujoco.mj_forward(self.model, d)
         self.steps, self.action, self.prev_action = 0, np.zeros(self.model.nu), np.zeros(self.model.nu)
         self._set_reference()
-        return self._stacked(self.observation(), fresh=True)
-
-    def _stacked(self, frame: np.ndarray, fresh: bool) -> np.ndarray:
-        return frame if self.history.history == 1 else self.history.push(frame, fresh)
+        return self.history.push(self.observation(), fresh=True)
 
     def observation(self) -> np.ndarray:
         """policy.json's blocks from MjData, this step's only (``reset`` and ``step`` return the policy's input, with
@@ -127,7 +124,7 @@ class Sim2Sim:
         self.steps += 1
         self.prev_action, self.action = self.action, a
         self._set_reference()
-        return self._stacked(self.observation(), fresh=False)
+        return self.history.push(self.observation(), fresh=False)
 
     def terminated(self) -> bool:
         q, v = self.data.qpos, self.data.qvel

@@ -49,7 +49,7 @@ class ObservationGroup(ManagerBase):
         once after each step and after a reset). Worlds whose episode has just begun (``episode_length_buf`` 0)
         fill their whole history with it. Masked writes only (no host sync)."""
         filled = frame.unsqueeze(1).expand(-1, self.history, -1)
-        if self._stack is None or self._stack.shape[-1] != frame.shape[-1]:
+        if self._stack is None:
             self._stack = filled.clone()
         else:
             fresh = (self.env.episode_length_buf == 0).view(-1, 1, 1)
