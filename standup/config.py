@@ -123,6 +123,10 @@ class AgentCfg:
     # torch.compile of actor and critic (rsl_rl's torch_compile_mode): null (off), "default" or
     # "max-autotune-no-cudagraphs"; the CUDA-graph modes clash with rsl_rl's forward pattern and are refused
     torch_compile_mode: str | None = None
+    # torch.set_float32_matmul_precision in the training process: "highest" (float32 matmuls), "high" (TF32 tensor
+    # cores on Ampere and later GPUs: 10-bit mantissa products, float32 sums) or "medium" (bfloat16 products). Only
+    # the actor's and critic's layers multiply matrices (the env's terms are elementwise); play.py stays "highest"
+    matmul_precision: str = "highest"
 
 
 @dataclass

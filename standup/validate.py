@@ -18,6 +18,7 @@ MIN_NJMAX = 4 * MIN_NCONMAX  # a pyramidal condim-3 contact takes 4 constraint r
 # output buffer, which the algorithm's several forwards per minibatch overwrite; rsl_rl refuses them late
 COMPILE_MODES = (None, "default", "max-autotune-no-cudagraphs")
 SCHEDULES = ("adaptive", "fixed")  # rsl_rl's KL-adaptive learning rate, or a fixed one
+MATMUL_PRECISIONS = ("highest", "high", "medium")  # torch.set_float32_matmul_precision's
 
 
 def did_you_mean(name: str, choices, cutoff: float = 0.6) -> str:
@@ -97,6 +98,10 @@ def validate_agent(agent, prefix: str = "agent") -> None:
     if agent.schedule not in SCHEDULES:
         raise ConfigValueError(f"{prefix}.schedule = {agent.schedule!r}: must be one of {SCHEDULES}."
                                + did_you_mean(str(agent.schedule), SCHEDULES))
+    if agent.matmul_precision not in MATMUL_PRECISIONS:
+        raise ConfigValueError(f"{prefix}.matmul_precision = {agent.matmul_precision!r}: must be one of "
+                               f"{MATMUL_PRECISIONS} (torch.set_float32_matmul_precision)."
+                               + did_you_mean(str(agent.matmul_precision), MATMUL_PRECISIONS))
     mode = agent.torch_compile_mode
     if mode not in COMPILE_MODES:
         raise ConfigValueError(f"{prefix}.torch_compile_mode = {mode!r}: must be null (off) or one of "

@@ -82,6 +82,7 @@ def test_bad_names_fail_clearly():
     ("agent.schedule=adaptiv", "agent.schedule"),
     ("agent.torch_compile_mode=reduce-overhead", "agent.torch_compile_mode"),  # CUDA graphs: refused
     ("agent.torch_compile_mode=defualt", "agent.torch_compile_mode"),
+    ("agent.matmul_precision=tf32", "agent.matmul_precision"),  # torch's names: highest, high, medium
 ])
 def test_bad_numbers_are_refused_with_their_key(override, key):
     from standup.validate import ConfigValueError, validate

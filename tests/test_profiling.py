@@ -122,6 +122,82 @@ def _loggers(n):
     return out
 
 
+def test_bench_trains_each_matmul_precision_and_restores_float32(monkeypatch):
+    """tools/bench.py --matmul-precision: the variant is trained with agent.matmul_precision set as train.py sets
+    it (before its runner is built), labelled in its lines, and "highest" is set again after it."""
+    bench = load_bench()
+    from standup.jobs.training import StandUpRunner
+
+    calls = []
+    monkeypatch.setattr(bench.torch, "set_float32_matmul_precision", calls.append)
+    built = StandUpRunner.__init__
+
+    def runner_init(self, *args, **kwargs):
+        calls.append("runner")
+        built(self, *args, **kwargs)
+
+    monkeypatch.setattr(StandUpRunner, "__init__", runner_init)
+    out, prof = bench.bench_train(2, 1, "cpu", profile="off", raw_steps=1, matmul_precision="high")
+    assert calls == ["high", "runner", "highest"] and prof is None
+    assert out["matmul_precision"] == "high" and bench.variant(out) == "rsl_rl PPO update, matmul precision high"
+    assert bench.variant(dict(out, matmul_precision="highest")) == "rsl_rl PPO update"
+
+
+def load_bench():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench", ROOT / "tools" / "bench.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    return bench
+
+
+def test_largest_fit_doubles_then_bisects_between_the_last_fit_and_the_first_failure():
+    bench = load_bench()
+    seen = []
+
+    def fits(n):
+        seen.append(n)
+        return n <= 300_000
+
+    best, tried = bench.largest_fit(fits, 16384, 1 << 20, refine=2)
+    assert tried == seen == [16384, 32768, 65536, 131072, 262144, 524288, 393216, 327680]
+    assert best == 262144  # 327680 and 393216 did not fit; two bisection steps asked for
+    assert bench.largest_fit(lambda n: n <= 5 * 16384, 16384, 1 << 20, refine=3)[0] == 5 * 16384  # 65536..131072
+    assert bench.largest_fit(lambda n: True, 4, 16, refine=2) == (16, [4, 8, 16])  # the limit: nothing to bisect
+    assert bench.largest_fit(lambda n: False, 4, 16, refine=2) == (None, [4])
+
+
+def test_scale_report_tells_out_of_memory_from_other_failures(monkeypatch):
+    """--scale: a child that runs out of memory ends the doubling; one that fails otherwise is an error."""
+    import json
+
+    bench = load_bench()
+
+    def child(cmd, **kwargs):
+        n = int(cmd[cmd.index("--scale-child") + 1])
+        if n >= 32:
+            return subprocess.CompletedProcess(cmd, 1, "", "RuntimeError: Warp CUDA error 2: out of memory")
+        row = {"worlds": n, "steps_per_s": 1000.0 * n, "iter_ms": 24.0, "gpu_used_gib": n / 8, "torch_peak_gib": n / 16}
+        return subprocess.CompletedProcess(cmd, 0, "compile log\n" + json.dumps(row) + "\n", "")
+
+    monkeypatch.setattr(subprocess, "run", child)
+    report = bench.scale_report(8, 1024, 1, "cuda", "default")
+    assert "| 16 | yes | 16,000 | 24 | 2.0 | 1.0 |" in report and "| 32 | no: out of memory |" in report
+    assert "| 24 | yes |" in report  # the bisection step between 16 and 32
+    assert "Largest world count that trained: 24 (the search stopped at an out-of-memory count)." in report
+    monkeypatch.setattr(subprocess, "run", lambda cmd, **kw: subprocess.CompletedProcess(cmd, 1, "", "KeyError: x"))
+    with pytest.raises(RuntimeError, match="--scale-child 8 failed .1., not for memory"):
+        bench.scale_report(8, 1024, 1, "cuda", "default")
+
+
+def test_scale_child_trains_the_full_env_without_a_raw_sim_beside_it(monkeypatch):
+    bench = load_bench()
+    monkeypatch.setattr(bench, "bench_raw", lambda *a, **k: pytest.fail("the scale child built a raw sim"))
+    r = bench.scale_child(2, "cpu", "default")
+    assert r["worlds"] == 2 and r["steps_per_s"] > 0 and r["iter_ms"] > 0
+
+
 def test_episode_logger_keeps_rsl_rls_buffers_without_per_step_host_syncs():
     n, g = 6, torch.Generator().manual_seed(0)
     ref, ours = _loggers(n)

@@ -166,6 +166,41 @@ def test_bad_minibatch_count_is_refused_before_training(tmp_path):
     assert not (tmp_path / "run").exists()
 
 
+def test_training_sets_the_configured_matmul_precision_before_the_runner(tmp_path, monkeypatch):
+    """agent.matmul_precision reaches torch.set_float32_matmul_precision in the training process, before the
+    runner (and its actor and critic) is built; the default keeps float32 ("highest")."""
+    import standup.jobs.train as job
+
+    calls = []
+    monkeypatch.setattr(job.torch, "set_float32_matmul_precision", calls.append)
+    built = job.StandUpRunner.__init__
+
+    def runner_init(self, *args, **kwargs):
+        calls.append("runner")
+        built(self, *args, **kwargs)
+
+    monkeypatch.setattr(job.StandUpRunner, "__init__", runner_init)
+    for precision in ("high", "highest"):
+        cfg = notebook_config(checkpoint_dir=str(tmp_path / precision))
+        cfg.agent.matmul_precision = precision
+        cfg.agent.max_iterations = 1
+        job.run(cfg)
+    assert calls == ["high", "runner", "highest", "runner"]
+    from standup import tasks
+
+    assert tasks.make_task("g1_hard").agent.matmul_precision == "highest"  # float32 unless a run asks for less
+
+
+def test_a_run_saved_before_matmul_precision_existed_resumes_in_float32(tmp_path):
+    from standup.jobs.train import resumed_config, to_task
+
+    saved = OmegaConf.load(POLICIES / "g1_hard_default.yaml")
+    saved.agent.pop("matmul_precision", None)  # as every config.yaml written before the setting
+    OmegaConf.save(saved, tmp_path / "config.yaml")
+    task = to_task(resumed_config(OmegaConf.create({"resume": str(tmp_path)}), tmp_path, []))
+    assert task.agent.matmul_precision == "highest" and task.agent.num_envs == saved.agent.num_envs
+
+
 # ---------------------------------------------------------------- NaN losses stop training
 
 

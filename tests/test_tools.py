@@ -265,6 +265,14 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
         assert (list(push["speed_range"]), list(push["phase_range"])) == ([0.0, 0.75], [0.2, 1.0]), cell
         assert (list(widen["end"]), widen["until"]) == ([0.0, 0.75], 0.5), cell
         assert task.env.observations["policy"].history == history and task.env.observations["critic"].history == 1
+    shipped = composed_task(["task=g1_robust"])  # the task as it trains without a cell's overrides
+    for cell, history, entropy in (("robust_hist_only", 5, shipped.agent.entropy_coef), ("robust_ent", 1, 0.001)):
+        line = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS=cell, SEEDS="1"),
+                              capture_output=True, text=True, timeout=60, check=True).stdout
+        task = composed_task(["task=g1_robust", *line.split('SOFT_ARGS="')[1].split('"')[0].split()])
+        assert task.env.events["push"].params == shipped.env.events["push"].params, cell  # the task's own pushes
+        assert task.env.observations["policy"].history == history and task.agent.entropy_coef == entropy, cell
+    assert shipped.agent.entropy_coef == 0.003  # robust_ent changes it
     scaled = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="robust_staged", WORLDS="8192"),
                             capture_output=True, text=True, timeout=60)  # WORLDS scales g1_hard/g1_soft only
     assert scaled.returncode == 2 and "run it without WORLDS" in scaled.stderr and not scaled.stdout

@@ -4,6 +4,8 @@ with single-thread CPU MuJoCo as the baseline. Prints one Markdown table.
   python tools/bench.py                              # GPU: 1024 4096 8192 16384 worlds, hard + soft
   python tools/bench.py --worlds 8 --steps 5 --train-worlds 8 --train-iters 1   # CPU smoke
   python tools/bench.py --worlds --train-worlds 8192 --profile events --kernel-cache  # training only
+  python tools/bench.py --worlds --train-worlds 8192 --profile events --update rsl_rl sync_free --matmul-precision highest high
+  python tools/bench.py --worlds --train-iters 0 --scale 16384   # the largest world count that trains on this card
 
 After the throughput table: end-to-end PPO at --train-worlds (rsl_rl's logger working as in a training
 run, with a null writer), its ratio to raw MuJoCo Warp on the same model, world count and process, and
@@ -27,7 +29,7 @@ import torch  # noqa: E402
 
 from standup.sim import floor, scene  # noqa: E402
 from standup.sim.warp_sim import WarpSim  # noqa: E402
-from standup.validate import COMPILE_MODES  # noqa: E402
+from standup.validate import COMPILE_MODES, MATMUL_PRECISIONS  # noqa: E402
 
 
 def lying_states(m, n, noise=0.1, seed=0):
@@ -164,11 +166,13 @@ def timed_learn(runner, iters, device, quiet) -> float:
 
 
 def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=100, logging=True, update="rsl_rl",
-                compile_mode=None):
+                compile_mode=None, matmul_precision="highest"):
     """End-to-end PPO (collection + update) at ``n`` worlds, g1_hard, and in the same process the raw
-    MuJoCo Warp rate of the same model and world count. ``update``: "rsl_rl" (its PPO) or "sync_free"
+    MuJoCo Warp rate of the same model and world count (``raw_steps`` = 0: not measured, no second sim).
+    ``update``: "rsl_rl" (its PPO) or "sync_free"
     (:class:`standup.jobs.sync_free_ppo.SyncFreePPO`, ``agent.sync_free_update=true``); ``compile_mode``:
-    ``agent.torch_compile_mode`` (None: eager). The first, untimed iteration's wall time is returned as
+    ``agent.torch_compile_mode`` (None: eager); ``matmul_precision``: ``agent.matmul_precision`` (set for this
+    measurement, "highest" again after it). The first, untimed iteration's wall time is returned as
     ``warmup_s`` (it holds torch.compile's compilation). Then, if ``profile`` is not "off", the same number of
     iterations again with section timers: returns (result dict, Profiler or None)."""
     import contextlib
@@ -183,39 +187,47 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
     task.env.motion = motion
     task.agent.sync_free_update = {"rsl_rl": False, "sync_free": True}[update]
     task.agent.torch_compile_mode = compile_mode
+    task.agent.matmul_precision = matmul_precision
     fs = task.env.sim.frame_skip
     env = StandUpEnv(task.env, num_envs=n, device=device, log_interval=task.agent.num_steps_per_env)
-    raw, _, _ = bench_raw(env.mj_model, n, raw_steps, device, frame_skip=fs)
+    raw = bench_raw(env.mj_model, n, raw_steps, device, frame_skip=fs)[0] if raw_steps else float("nan")
     cfg = rsl_rl_cfg(task.agent)
-    quiet = io.StringIO()
-    with contextlib.redirect_stdout(quiet):
-        runner = StandUpRunner(env, cfg, log_dir=None, device=str(env.device))
-        if logging:
-            production_logging(runner)
-        t0 = time.perf_counter()
-        runner.learn(1)  # warm-up (torch.compile compiles here)
-        sync(env.device)
-        warmup = time.perf_counter() - t0
-    dt = timed_learn(runner, iters, env.device, quiet)
-    steps = n * task.agent.num_steps_per_env * iters
-    out = {"update": update, "compile": compile_mode, "warmup_s": warmup, "worlds": n, "iters": iters,
-           "frame_skip": fs, "steps_per_s": steps / dt, "raw": raw, "iter_ms": 1e3 * dt / iters, "logging": logging}
-    prof = None
-    if profile != "off":
-        mode = ("sync" if str(env.device).startswith("cuda") else "wall") if profile == "auto" else profile
-        prof = Profiler(env.device, mode)
-        wrap_training(prof, runner, env)
-        try:
-            pdt = timed_learn(runner, iters, env.device, quiet)
-        finally:
-            prof.restore()
-        out.update(profiled_iter_ms=1e3 * pdt / iters, profile_mode=prof.mode)
-    return out, prof
+    torch.set_float32_matmul_precision(matmul_precision)  # as tools/train.py sets it
+    try:
+        quiet = io.StringIO()
+        with contextlib.redirect_stdout(quiet):
+            runner = StandUpRunner(env, cfg, log_dir=None, device=str(env.device))
+            if logging:
+                production_logging(runner)
+            t0 = time.perf_counter()
+            runner.learn(1)  # warm-up (torch.compile compiles here)
+            sync(env.device)
+            warmup = time.perf_counter() - t0
+        dt = timed_learn(runner, iters, env.device, quiet)
+        steps = n * task.agent.num_steps_per_env * iters
+        out = {"update": update, "compile": compile_mode, "matmul_precision": matmul_precision, "warmup_s": warmup,
+               "worlds": n, "iters": iters, "frame_skip": fs, "steps_per_s": steps / dt, "raw": raw,
+               "iter_ms": 1e3 * dt / iters, "logging": logging, "device": str(env.device)}
+        prof = None
+        if profile != "off":
+            mode = ("sync" if str(env.device).startswith("cuda") else "wall") if profile == "auto" else profile
+            prof = Profiler(env.device, mode)
+            wrap_training(prof, runner, env)
+            try:
+                pdt = timed_learn(runner, iters, env.device, quiet)
+            finally:
+                prof.restore()
+            out.update(profiled_iter_ms=1e3 * pdt / iters, profile_mode=prof.mode)
+        return out, prof
+    finally:
+        torch.set_float32_matmul_precision("highest")
 
 
 def variant(r) -> str:
-    """'rsl_rl PPO update' / 'sync_free PPO update, torch.compile default'."""
-    return f"{r['update']} PPO update" + (f", torch.compile {r['compile']}" if r.get("compile") else "")
+    """'rsl_rl PPO update' / 'sync_free PPO update, torch.compile default, matmul precision high'."""
+    precision = r.get("matmul_precision", "highest")
+    return (f"{r['update']} PPO update" + (f", torch.compile {r['compile']}" if r.get("compile") else "")
+            + (f", matmul precision {precision}" if precision != "highest" else ""))
 
 
 def ratio_line(r) -> str:
@@ -297,6 +309,79 @@ def kernel_cache_report(n, device) -> str:
     return "\n".join(lines)
 
 
+OUT_OF_MEMORY = ("out of memory", "outofmemoryerror", "cudaerrormemoryallocation", "failed to allocate")
+
+
+def largest_fit(fits, start: int, limit: int, refine: int = 2) -> tuple[int | None, list[int]]:
+    """The largest world count ``n`` (a multiple of ``start``) with ``fits(n)`` true: ``start`` doubled until
+    ``fits`` fails or ``limit`` is passed, then ``refine`` bisection steps between the last fit and the first
+    failure. ``fits`` is called once per count, in the order returned (second value); None if ``start`` fails."""
+    tried, best, fail = [], None, None
+    n = start
+    while n <= limit:
+        tried.append(n)
+        if not fits(n):
+            fail = n
+            break
+        best, n = n, 2 * n
+    for _ in range(refine if best is not None and fail is not None else 0):
+        mid = (best + fail) // 2 // start * start
+        if mid in (best, fail):
+            break
+        tried.append(mid)
+        if fits(mid):
+            best = mid
+        else:
+            fail = mid
+    return best, tried
+
+
+def scale_child(n, device, motion) -> dict:
+    """One PPO iteration of g1_hard at ``n`` worlds (after a warm-up one), the full env, no raw sim beside it:
+    policy steps/s and the device memory in use. Run in a fresh process (an out-of-memory error leaves it)."""
+    r, _ = bench_train(n, 1, device, motion, profile="off", raw_steps=0)
+    cuda = r["device"].startswith("cuda")
+    return {"worlds": n, "steps_per_s": r["steps_per_s"], "iter_ms": r["iter_ms"],
+            "gpu_used_gib": gpu_used_gib(r["device"]),
+            "torch_peak_gib": torch.cuda.max_memory_allocated(r["device"]) / 2**30 if cuda else float("nan")}
+
+
+def scale_report(start, limit, refine, device, motion) -> str:
+    """The largest world count whose training (full env + PPO) fits the card: ``largest_fit`` over fresh
+    processes (``--scale-child``). A child that fails for another reason than memory stops the search."""
+    import json
+    import subprocess
+
+    rows = {}
+
+    def fits(n):
+        p = subprocess.run([sys.executable, __file__, "--scale-child", str(n), "--device", device, "--motion", motion],
+                           capture_output=True, text=True, check=False)
+        if p.returncode == 0:
+            rows[n] = json.loads(p.stdout.strip().splitlines()[-1])
+            print(f"  scale {n}: fits, {rows[n]['steps_per_s']:,.0f} policy steps/s", flush=True)
+            return True
+        if any(k in (p.stdout + p.stderr).lower() for k in OUT_OF_MEMORY):
+            rows[n] = None
+            print(f"  scale {n}: out of memory", flush=True)
+            return False
+        raise RuntimeError(f"--scale-child {n} failed ({p.returncode}), not for memory:\n{p.stderr[-3000:]}")
+
+    best, tried = largest_fit(fits, start, limit, refine)
+    lines = [f"### Scale: g1_hard training (full env + rsl_rl PPO, 1 iteration after a warm-up), device {device}\n",
+             "| worlds | fits | training [policy steps/s] | ms / iteration | device memory in use [GiB] | torch peak [GiB] |",
+             "|---:|---|---:|---:|---:|---:|"]
+    for n in sorted(tried):
+        r = rows[n]
+        lines.append(f"| {n} | no: out of memory | | | | |" if r is None else
+                     f"| {n} | yes | {r['steps_per_s']:,.0f} | {r['iter_ms']:.0f} | {r['gpu_used_gib']:.1f} | "
+                     f"{r['torch_peak_gib']:.1f} |")
+    stop = "an out-of-memory count" if any(rows[n] is None for n in tried) else f"--scale-max {limit}"
+    lines.append(f"\nLargest world count that trained: {best if best is not None else 'none'} (the search stopped at "
+                 f"{stop}).")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--worlds", type=int, nargs="*", default=[1024, 4096, 8192, 16384],
@@ -312,11 +397,19 @@ def main(argv=None):
                         "SyncFreePPO's (agent.sync_free_update=true: one host sync per update)")
     p.add_argument("--compile", nargs="+", choices=["off", *COMPILE_MODES[1:]], default=["off"],
                    help="agent.torch_compile_mode(s) of actor and critic, each trained with every --update")
+    p.add_argument("--matmul-precision", nargs="+", choices=list(MATMUL_PRECISIONS), default=["highest"],
+                   help="agent.matmul_precision(s), each with every --update and --compile (high: TF32 on the GPU)")
     p.add_argument("--no-train-logging", action="store_true",
                    help="train with log_dir=None (rsl_rl's logger idle) instead of a null writer as in training")
     p.add_argument("--kernel-cache", action="store_true",
                    help="also time the first env build with a cold and a warm Warp kernel cache (2 fresh processes)")
     p.add_argument("--first-build", action="store_true", help=argparse.SUPPRESS)  # the child of --kernel-cache
+    p.add_argument("--scale", type=int, default=None, metavar="N",
+                   help="also find the largest world count that trains (full env + PPO): N, 2N, 4N, ... each in a "
+                        "fresh process until one runs out of memory, then --scale-refine bisection steps")
+    p.add_argument("--scale-max", type=int, default=1 << 20, help="largest world count --scale tries")
+    p.add_argument("--scale-refine", type=int, default=2, help="bisection steps after the first failure")
+    p.add_argument("--scale-child", type=int, default=None, help=argparse.SUPPRESS)  # one count of --scale
     p.add_argument("--device", default="auto")
     p.add_argument("--motion", default="default")
     a = p.parse_args(argv)
@@ -326,6 +419,14 @@ def main(argv=None):
 
         print(json.dumps(first_build(a.train_worlds, a.device)))
         return
+    if a.scale_child:
+        import json
+
+        print(json.dumps(scale_child(a.scale_child, a.device, a.motion)))
+        return
+    if a.scale is not None and (a.scale < 1 or a.scale_max < a.scale or a.scale_refine < 0):
+        p.error(f"--scale {a.scale} --scale-max {a.scale_max} --scale-refine {a.scale_refine}: need 1 <= N <= max, "
+                "refine >= 0")
 
     rows = []
     device = None
@@ -347,10 +448,12 @@ def main(argv=None):
         print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
         for fl, n, raw, env_rate, ratio, cm, cx, mem, cpu in rows:
             print(f"| {fl} | {n} | {raw:,.0f} | {env_rate:,.0f} | {env_rate * 8:,.0f} | {ratio:.2f} | {cm:.1f} / {cx} | {mem:.1f} | {cpu:,.0f} |")
-    variants = [(u, None if c == "off" else c) for c in a.compile for u in a.update] if a.train_iters > 0 else []
-    for update, compile_mode in variants:  # each variant printed when measured (time-limited runs)
+    variants = ([(u, None if c == "off" else c, m) for m in a.matmul_precision for c in a.compile for u in a.update]
+                if a.train_iters > 0 else [])
+    for update, compile_mode, precision in variants:  # each variant printed when measured (time-limited runs)
         train, prof = bench_train(a.train_worlds, a.train_iters, a.device, a.motion, a.profile, a.steps,
-                                  logging=not a.no_train_logging, update=update, compile_mode=compile_mode)
+                                  logging=not a.no_train_logging, update=update, compile_mode=compile_mode,
+                                  matmul_precision=precision)
         print(f"\nEnd-to-end PPO (collection + {variant(train)}), g1_hard, {a.train_worlds} worlds: "
               f"{train['steps_per_s']:,.0f} policy steps/s ({train['iter_ms']:.1f} ms / iteration; first "
               f"iteration {train['warmup_s']:.1f} s)")
@@ -364,6 +467,9 @@ def main(argv=None):
     if a.kernel_cache:
         print()
         print(kernel_cache_report(a.train_worlds, a.device))
+    if a.scale is not None:
+        print()
+        print(scale_report(a.scale, a.scale_max, a.scale_refine, a.device, a.motion))
 
 
 if __name__ == "__main__":

@@ -49,6 +49,13 @@
 #   robust_hist  robust_push_wide with the actor's observation stacked over its last 5 policy steps
 #             (env.observations.policy.history=5: it observes no velocity, a history lets it infer the push's);
 #             stage 2 starts from the shipped stage 1 widened to the history (standup.checkpoint.widen_actor_history)
+#   robust_hist_only  robust_staged with that 5-step history and the task's own pushes (0-0.5 m/s, phases 0.2-0.8):
+#             robust_hist (both changes at once, seed 1) fell below 95 % in three grid cells (the push 64 % against
+#             the shipped 79 %, friction 1.0 on the 0.02 s and 0.2 s floors 90 % and 84 %); this cell and
+#             robust_push_wide tell the two changes apart
+#   robust_ent  robust_staged with the robust stage's entropy bonus at 0.001 (the soft stage's) instead of 0.003:
+#             actions are clipped to [-1, 1], so past std ~1 the bonus raises the std at little cost to the
+#             return; the shipped policy's action std (mean of 29) rose from 1.06 to 1.89 over its 800 iterations
 #   roll      the second shipped motion (motions/roll_standup.csv: roll onto the front, hands and knees, rise), the
 #             paper's protocol like default; the issue asks for it trained the same way and shipped if it stands
 # WORLDS=N (the tasks' num_envs: 4096) trains every stage at N worlds with the same samples and the same
@@ -82,7 +89,7 @@ PY
 ) || exit 2
   SCALE_EVERY=${SCALE_EVERY//,/ }; TAG="_w$WORLDS"
 fi
-KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust robust_staged robust_push robust_push_wide robust_hist"  # the cells below
+KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust robust_staged robust_push robust_push_wide robust_hist robust_hist_only robust_ent"  # the cells below
 cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args>|<every-stage args>"
   case $1 in
     default)  echo "default|complete|||" ;;
@@ -105,6 +112,8 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args
     robust_push) echo "default|robust_staged||+env.curriculum.push.params.until=0.5|" ;;
     robust_push_wide) echo "default|robust_staged||+env.curriculum.push.params.until=0.5 env.curriculum.push.params.end=[0.0,0.75] env.events.push.params.speed_range=[0.0,0.75] env.events.push.params.phase_range=[0.2,1.0]|" ;;
     robust_hist) echo "default|robust_staged||+env.curriculum.push.params.until=0.5 env.curriculum.push.params.end=[0.0,0.75] env.events.push.params.speed_range=[0.0,0.75] env.events.push.params.phase_range=[0.2,1.0] env.observations.policy.history=5|" ;;
+    robust_hist_only) echo "default|robust_staged||env.observations.policy.history=5|" ;;
+    robust_ent) echo "default|robust_staged||agent.entropy_coef=0.001|" ;;
     *) echo "[study] unknown cell '$1' (known: $KNOWN)" >&2
        return 2 ;;
   esac

@@ -191,6 +191,9 @@ def run(cfg: DictConfig) -> Path:
     if writer:
         OmegaConf.save(cfg, log_dir / RUN_CONFIG, resolve=True)  # the resolved config beside the checkpoints
     env.stagger_episodes()
+    torch.set_float32_matmul_precision(agent.matmul_precision)  # process-wide: the actor's and critic's matmuls
+    if agent.matmul_precision != "highest":
+        print(f"[standup] float32 matmul precision: {agent.matmul_precision}", flush=True)
     runner = StandUpRunner(env, train_cfg, log_dir=str(log_dir) if writer else None, device=str(env.device))
     if ckpt is not None:
         runner.resume(str(ckpt))
