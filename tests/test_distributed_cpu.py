@@ -25,7 +25,8 @@ def test_torchrun_two_cpu_ranks(tmp_path, sync_free, port):
     assert p.returncode == 0, out[-4000:]
     for r in (0, 1):
         assert f"rank {r}/2: trained 2 iterations" in out
-    sums = dict(re.findall(r"rank (\d)/2: actor parameter checksum (\S+)", out))
+    # the number only: the two ranks share one pipe, so rank 0's console block can follow rank 1's line unbroken
+    sums = dict(re.findall(r"rank (\d)/2: actor parameter checksum ([-+]?\d\.\d{12}e[-+]\d+)", out))
     assert set(sums) == {"0", "1"} and sums["0"] == sums["1"], sums
     assert "rank 1/2: stepping its own worlds; rank 0 logs and writes checkpoints" in out
     # one writer: one config, one metrics row per iteration, the two checkpoints
