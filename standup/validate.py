@@ -57,6 +57,11 @@ def check_at_least(value, minimum, key: str, why: str) -> None:
         raise ConfigValueError(f"{key} = {value}: must be >= {minimum} ({why})")
 
 
+def check_choice(value, choices, key: str, note: str = "") -> None:
+    if value not in choices:
+        raise ConfigValueError(f"{key} = {value!r}: must be one of {choices}{note}." + did_you_mean(str(value), choices))
+
+
 def validate_env(env, prefix: str = "env") -> None:
     """EnvCfg (or the generic ManagerBasedRLEnvCfg): floor contact numbers, action scale, reward scale, every term's weight and numeric params,
     and contact buffers large enough for the robot."""
@@ -95,13 +100,9 @@ def validate_agent(agent, prefix: str = "agent") -> None:
     for name in ("learning_rate", "gamma", "lam", "clip_param", "entropy_coef", "value_loss_coef", "max_grad_norm",
                  "desired_kl", "init_noise_std"):
         check_finite(getattr(agent, name), f"{prefix}.{name}")
-    if agent.schedule not in SCHEDULES:
-        raise ConfigValueError(f"{prefix}.schedule = {agent.schedule!r}: must be one of {SCHEDULES}."
-                               + did_you_mean(str(agent.schedule), SCHEDULES))
-    if agent.matmul_precision not in MATMUL_PRECISIONS:
-        raise ConfigValueError(f"{prefix}.matmul_precision = {agent.matmul_precision!r}: must be one of "
-                               f"{MATMUL_PRECISIONS} (torch.set_float32_matmul_precision)."
-                               + did_you_mean(str(agent.matmul_precision), MATMUL_PRECISIONS))
+    check_choice(agent.schedule, SCHEDULES, f"{prefix}.schedule")
+    check_choice(agent.matmul_precision, MATMUL_PRECISIONS, f"{prefix}.matmul_precision",
+                 " (torch.set_float32_matmul_precision)")
     mode = agent.torch_compile_mode
     if mode not in COMPILE_MODES:
         raise ConfigValueError(f"{prefix}.torch_compile_mode = {mode!r}: must be null (off) or one of "

@@ -28,6 +28,15 @@ class Loop:
         torch.zeros(1).item()    # 1
 
 
+
+def load_bench():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench", ROOT / "tools" / "bench.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    return bench
+
 def test_nested_sections_are_exclusive_and_add_up_to_the_wall_time():
     loop = Loop()
     with Profiler("cpu") as p:
@@ -143,15 +152,6 @@ def test_bench_trains_each_matmul_precision_and_restores_float32(monkeypatch):
     assert bench.variant(dict(out, matmul_precision="highest")) == "rsl_rl PPO update"
 
 
-def load_bench():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("bench", ROOT / "tools" / "bench.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
-    return bench
-
-
 def test_largest_fit_doubles_then_bisects_between_the_last_fit_and_the_first_failure():
     bench = load_bench()
     seen = []
@@ -228,7 +228,6 @@ def test_bench_split_has_no_per_step_nan_check_host_syncs(sync_free):
     steps) does not run; the RolloutFlag that replaces it runs every step with none, read by the guard.
     With agent.sync_free_update the PPO update row shows its one host sync an iteration."""
     import contextlib
-    import importlib.util
     import io
 
     from test_reliability import ExplodingEnv
@@ -236,9 +235,7 @@ def test_bench_split_has_no_per_step_nan_check_host_syncs(sync_free):
     from standup.config import AgentCfg
     from standup.jobs.training import StandUpRunner, rsl_rl_cfg
 
-    spec = importlib.util.spec_from_file_location("bench", ROOT / "tools" / "bench.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_bench()
     agent = AgentCfg(num_envs=4, num_steps_per_env=6, hidden_dims=[8], num_mini_batches=2,
                      sync_free_update=sync_free)
     env = ExplodingEnv(calm_steps=10**9)
