@@ -273,6 +273,21 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
         assert task.env.events["push"].params == shipped.env.events["push"].params, cell  # the task's own pushes
         assert task.env.observations["policy"].history == history and task.agent.entropy_coef == entropy, cell
     assert shipped.agent.entropy_coef == 0.003  # robust_ent changes it
+    from standup.tasks.mdp_tables import START_FRAMES_PAPER
+
+    paper_hard = composed_task(["task=g1_hard"])
+    for cell, frames, curriculum in (("fast_rsi", -1, None), ("fast_ssc", -1, "anneal_start_frames"),
+                                     ("fast_rev", -1, "anneal_first_frame")):  # the speed issue's shortened stages
+        line = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS=cell, SEEDS="1", FAST_HARD="240"),
+                              capture_output=True, text=True, timeout=60, check=True).stdout
+        assert line.strip().endswith("reproduce.sh default") and 'STAGES="complete"' in line, cell
+        hard = composed_task(["task=g1_hard", *line.split('HARD_ARGS="')[1].split('"')[0].split()])
+        soft = composed_task(["task=g1_soft", *line.split('SOFT_ARGS="')[1].split('"')[0].split()])
+        assert (hard.agent.max_iterations, soft.agent.max_iterations) == (240, 40), cell
+        assert hard.env.events["start_frame"].params["start_frames"] == frames, cell
+        start = hard.env.curriculum.get("start_state")
+        assert (start.func if start else None) == curriculum, cell
+        assert hard.env.rewards == paper_hard.env.rewards and soft.env.events["start_frame"].params["start_frames"] == START_FRAMES_PAPER
     scaled = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="robust_staged", WORLDS="8192"),
                             capture_output=True, text=True, timeout=60)  # WORLDS scales g1_hard/g1_soft only
     assert scaled.returncode == 2 and "run it without WORLDS" in scaled.stderr and not scaled.stdout

@@ -56,6 +56,12 @@
 #   robust_ent  robust_staged with the robust stage's entropy bonus at 0.001 (the soft stage's) instead of 0.003:
 #             actions are clipped to [-1, 1], so past std ~1 the bonus raises the std at little cost to the
 #             return; the shipped policy's action std (mean of 29) rose from 1.06 to 1.89 over its 800 iterations
+#   fast_rsi, fast_ssc, fast_rev  the speed issue's time to standing: the default motion with the hard stage
+#             shortened to FAST_HARD iterations (360: half the task's 720) and the soft stage to FAST_SOFT (40 of 100),
+#             the hard stage's start frames drawn over the whole motion (start=whole), narrowed from it to the first
+#             6 frames by 70 % of training (start=curriculum), or from its last quarter back to frame 0 (start=reverse);
+#             the soft stage and the evaluations start from the first frames (the default cell, 720 iterations, sat up
+#             at ~280 and stood from ~560-600)
 #   roll      the second shipped motion (motions/roll_standup.csv: roll onto the front, hands and knees, rise), the
 #             paper's protocol like default; the issue asks for it trained the same way and shipped if it stands
 # WORLDS=N (the tasks' num_envs: 4096) trains every stage at N worlds with the same samples and the same
@@ -73,6 +79,7 @@ CELLS=${CELLS:-default ablation paper rsi ssc}
 SEEDS=${SEEDS:-1}
 ROOT=${RESULTS_ROOT:-logs/study}
 CLIP=${CLIP:-clip_bal.npz}
+FAST="agent.max_iterations=${FAST_HARD:-360}" FAST_S="agent.max_iterations=${FAST_SOFT:-40}"  # the fast_* cells' stages
 mkdir -p "$ROOT"
 SCALE_HARD="" SCALE_SOFT="" SCALE_EVERY="" TAG=""
 if [ -n "${WORLDS:-}" ]; then  # the task configs' worlds, iterations and minibatches, scaled to WORLDS
@@ -89,7 +96,7 @@ PY
 ) || exit 2
   SCALE_EVERY=${SCALE_EVERY//,/ }; TAG="_w$WORLDS"
 fi
-KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust robust_staged robust_push robust_push_wide robust_hist robust_hist_only robust_ent"  # the cells below
+KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust robust_staged robust_push robust_push_wide robust_hist robust_hist_only robust_ent fast_rsi fast_ssc fast_rev"  # the cells below
 cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args>|<every-stage args>"
   case $1 in
     default)  echo "default|complete|||" ;;
@@ -114,6 +121,9 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args
     robust_hist) echo "default|robust_staged||+env.curriculum.push.params.until=0.5 env.curriculum.push.params.end=[0.0,0.75] env.events.push.params.speed_range=[0.0,0.75] env.events.push.params.phase_range=[0.2,1.0] env.observations.policy.history=5|" ;;
     robust_hist_only) echo "default|robust_staged||env.observations.policy.history=5|" ;;
     robust_ent) echo "default|robust_staged||agent.entropy_coef=0.001|" ;;
+    fast_rsi) echo "default|complete|$FAST start=whole|$FAST_S|" ;;
+    fast_ssc) echo "default|complete|$FAST start=curriculum|$FAST_S|" ;;
+    fast_rev) echo "default|complete|$FAST start=reverse|$FAST_S|" ;;
     *) echo "[study] unknown cell '$1' (known: $KNOWN)" >&2
        return 2 ;;
   esac
