@@ -152,6 +152,33 @@ def test_bench_trains_each_matmul_precision_and_restores_float32(monkeypatch):
     assert bench.variant(dict(out, matmul_precision="highest")) == "rsl_rl PPO update"
 
 
+def test_bench_trains_the_overlapped_update_unprofiled(monkeypatch):
+    """tools/bench.py --update overlap: the stand-up env trains with OverlapPPO (agent.overlap_update), every
+    iteration's rollout updated (the pipeline drained at the end), and no section table (its update has none)."""
+    bench = load_bench()
+    from standup.jobs.overlap_ppo import OverlapPPO
+    from standup.jobs.training import StandUpRunner
+
+    runners, updates = [], []
+    built, steps = StandUpRunner.__init__, OverlapPPO.overlapped_update
+
+    def runner_init(self, *args, **kwargs):
+        built(self, *args, **kwargs)
+        runners.append(self)
+
+    def counted(self, storage):
+        updates.append(storage)
+        return (yield from steps(self, storage))
+
+    monkeypatch.setattr(StandUpRunner, "__init__", runner_init)
+    monkeypatch.setattr(OverlapPPO, "overlapped_update", counted)
+    out, prof = bench.bench_train(2, 3, "cpu", profile="auto", raw_steps=1, update="overlap")
+    assert prof is None and out["update"] == "overlap" and out["steps_per_s"] > 0
+    assert [type(r.alg) for r in runners] == [OverlapPPO]
+    assert len(updates) == 1 + 3  # the warm-up iteration's, then one per timed iteration
+    assert bench.variant(out) == "overlap PPO update"
+
+
 def test_largest_fit_doubles_then_bisects_between_the_last_fit_and_the_first_failure():
     bench = load_bench()
     seen = []

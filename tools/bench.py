@@ -169,8 +169,11 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
                 compile_mode=None, matmul_precision="highest"):
     """End-to-end PPO (collection + update) at ``n`` worlds, g1_hard, and in the same process the raw
     MuJoCo Warp rate of the same model and world count (``raw_steps`` = 0: not measured, no second sim).
-    ``update``: "rsl_rl" (its PPO) or "sync_free"
-    (:class:`standup.jobs.sync_free_ppo.SyncFreePPO`, ``agent.sync_free_update=true``); ``compile_mode``:
+    ``update``: "rsl_rl" (its PPO), "sync_free"
+    (:class:`standup.jobs.sync_free_ppo.SyncFreePPO`, ``agent.sync_free_update=true``) or "overlap" (the update
+    beside the next collection, :mod:`standup.jobs.overlap_ppo`, ``agent.overlap_update=true``; it drains at the
+    first and the last iteration of each ``learn`` call as at a checkpoint, so time 25 iterations to see what a
+    training with checkpoints every 25 sees; not profiled: its update has no section of its own); ``compile_mode``:
     ``agent.torch_compile_mode`` (None: eager); ``matmul_precision``: ``agent.matmul_precision`` (set for this
     measurement, "highest" again after it). The first, untimed iteration's wall time is returned as
     ``warmup_s`` (it holds torch.compile's compilation). Then, if ``profile`` is not "off", the same number of
@@ -185,7 +188,10 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
 
     task = tasks.make_task("g1_hard")
     task.env.motion = motion
-    task.agent.sync_free_update = {"rsl_rl": False, "sync_free": True}[update]
+    task.agent.sync_free_update = {"rsl_rl": False, "sync_free": True, "overlap": False}[update]
+    task.agent.overlap_update = update == "overlap"
+    if update == "overlap":
+        profile = "off"
     task.agent.torch_compile_mode = compile_mode
     task.agent.matmul_precision = matmul_precision
     fs = task.env.sim.frame_skip
@@ -392,9 +398,11 @@ def main(argv=None):
     p.add_argument("--train-iters", type=int, default=3)
     p.add_argument("--profile", choices=["auto", "sync", "events", "off"], default="auto",
                    help="time the training iteration's sections (auto: sync on CUDA, wall clock on CPU)")
-    p.add_argument("--update", nargs="+", choices=["rsl_rl", "sync_free"], default=["rsl_rl"],
-                   help="PPO update(s) to train with, one after the other in this process: rsl_rl's, or "
-                        "SyncFreePPO's (agent.sync_free_update=true: one host sync per update)")
+    p.add_argument("--update", nargs="+", choices=["rsl_rl", "sync_free", "overlap"], default=["rsl_rl"],
+                   help="PPO update(s) to train with, one after the other in this process: rsl_rl's, "
+                        "SyncFreePPO's (agent.sync_free_update=true: one host sync per update) or OverlapPPO's "
+                        "(agent.overlap_update=true: beside the next collection, on a second CUDA stream; "
+                        "not profiled)")
     p.add_argument("--compile", nargs="+", choices=["off", *COMPILE_MODES[1:]], default=["off"],
                    help="agent.torch_compile_mode(s) of actor and critic, each trained with every --update")
     p.add_argument("--matmul-precision", nargs="+", choices=list(MATMUL_PRECISIONS), default=["highest"],
