@@ -7,29 +7,18 @@ from types import SimpleNamespace
 
 import pytest
 import torch
-from rsl_rl.utils import resolve_callable
 from tensordict import TensorDict
 
 from standup.config import AgentCfg
 from standup.jobs.overlap_ppo import OverlapPPO
 from standup.jobs.sync_free_ppo import SyncFreePPO
 from standup.jobs.training import StandUpRunner, rsl_rl_cfg
-
-N, OBS, ACT, T = 16, 5, 3, 8
+from test_sync_free_ppo import ACT, N, OBS, T, make_alg  # tests/ is on sys.path (pytest's default import mode)
 
 
 def agent(**kw):
     return AgentCfg(num_envs=N, num_steps_per_env=T, hidden_dims=[32, 16], num_mini_batches=4, num_learning_epochs=2,
                     **kw)
-
-
-def make_alg(seed: int = 0, **kw):
-    cfg = rsl_rl_cfg(agent(**kw), logger="jsonl")
-    cfg["multi_gpu"] = None
-    torch.manual_seed(seed)
-    obs = TensorDict({"policy": torch.randn(N, OBS)}, batch_size=[N])
-    env = SimpleNamespace(num_envs=N, num_actions=ACT)
-    return resolve_callable(cfg["algorithm"]["class_name"]).construct_algorithm(obs, env, cfg, "cpu")
 
 
 def rollout(alg, seed: int):
@@ -56,7 +45,7 @@ def run(gen):
 
 
 def test_config_selects_overlap_ppo_and_refuses_several_gpus():
-    assert type(make_alg(overlap_update=True)) is OverlapPPO and issubclass(OverlapPPO, SyncFreePPO)
+    assert type(make_alg(False, overlap_update=True)) is OverlapPPO and issubclass(OverlapPPO, SyncFreePPO)
     cfg = rsl_rl_cfg(agent(overlap_update=True), logger="jsonl")
     cfg["multi_gpu"] = {"global_rank": 0, "local_rank": 0, "world_size": 2}
     obs = TensorDict({"policy": torch.randn(N, OBS)}, batch_size=[N])
@@ -65,7 +54,7 @@ def test_config_selects_overlap_ppo_and_refuses_several_gpus():
 
 
 def test_without_lag_the_decoupled_update_is_sync_free_ppos():
-    ref, new = make_alg(sync_free_update=True), make_alg(overlap_update=True)
+    ref, new = make_alg(True), make_alg(False, overlap_update=True)
     assert torch.equal(flat(ref.actor, ref.critic), flat(new.actor, new.critic))
     p0 = flat(ref.actor).clone()
     for k in range(3):
@@ -86,7 +75,7 @@ def test_without_lag_the_decoupled_update_is_sync_free_ppos():
 
 
 def test_decouple_writes_the_proximal_policy_and_weights_the_advantages():
-    alg = make_alg(overlap_update=True)
+    alg = make_alg(False, overlap_update=True)
     rollout(alg, seed=1)  # collected by the behaviour copy (= the learner now)
     with torch.no_grad():  # the learner moves on: it is now one update ahead of the behaviour
         for p in alg.actor.parameters():
