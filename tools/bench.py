@@ -171,9 +171,9 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
     MuJoCo Warp rate of the same model and world count (``raw_steps`` = 0: not measured, no second sim).
     ``update``: "rsl_rl" (its PPO), "sync_free"
     (:class:`standup.jobs.sync_free_ppo.SyncFreePPO`, ``agent.sync_free_update=true``) or "overlap" (the update
-    beside the next collection, :mod:`standup.jobs.overlap_ppo`, ``agent.overlap_update=true``; it drains at the
-    first and the last iteration of each ``learn`` call as at a checkpoint, so time 25 iterations to see what a
-    training with checkpoints every 25 sees; not profiled: its update has no section of its own); ``compile_mode``:
+    beside the next collection, :mod:`standup.jobs.overlap_ppo`, ``agent.overlap_update=true``; it drains where a
+    training writes its checkpoints (iterations that are multiples of ``agent.save_interval``, 25, and the last of each
+    ``learn`` call), so time 25 iterations to see what a training sees; not profiled: its update has no section of its own); ``compile_mode``:
     ``agent.torch_compile_mode`` (None: eager); ``matmul_precision``: ``agent.matmul_precision`` (set for this
     measurement, "highest" again after it). The first, untimed iteration's wall time is returned as
     ``warmup_s`` (it holds torch.compile's compilation). Then, if ``profile`` is not "off", the same number of

@@ -57,11 +57,11 @@
 #             actions are clipped to [-1, 1], so past std ~1 the bonus raises the std at little cost to the
 #             return; the shipped policy's action std (mean of 29) rose from 1.06 to 1.89 over its 800 iterations
 #   fast_rsi, fast_ssc, fast_rev  the speed issue's time to standing: the default motion with the hard stage
-#             shortened to FAST_HARD iterations (360: half the task's 720) and the soft stage to FAST_SOFT (40 of 100),
+#             shortened to FAST_HARD iterations (360, half of g1_hard's) and the soft stage to FAST_SOFT (40: 0.4 of g1_soft's),
 #             the hard stage's start frames drawn over the whole motion (start=whole), narrowed from it to the first
 #             6 frames by 70 % of training (start=curriculum), or from its last quarter back to frame 0 (start=reverse);
-#             the soft stage and the evaluations start from the first frames (the default cell, 720 iterations, sat up
-#             at ~280 and stood from ~560-600)
+#             the soft stage and the evaluations start from the first frames (the default cell, g1_hard's iterations, sat
+#             up at ~280 and stood from ~560-600)
 #   roll      the second shipped motion (motions/roll_standup.csv: roll onto the front, hands and knees, rise), the
 #             paper's protocol like default; the issue asks for it trained the same way and shipped if it stands
 # WORLDS=N (the tasks' num_envs: 4096) trains every stage at N worlds with the same samples and the same
