@@ -11,7 +11,7 @@ from tensordict import TensorDict
 
 from standup.config import AgentCfg
 from standup.jobs.overlap_ppo import OverlapPPO
-from standup.jobs.sync_free_ppo import SyncFreePPO
+from standup.jobs.sync_free_ppo import SyncFreePPO, UpdateSteps
 from standup.jobs.training import StandUpRunner, rsl_rl_cfg
 from test_sync_free_ppo import ACT, N, OBS, T, make_alg  # tests/ is on sys.path (pytest's default import mode)
 
@@ -36,14 +36,6 @@ def flat(*modules):
     return torch.cat([p.detach().flatten() for m in modules for p in m.parameters()])
 
 
-def run(gen):
-    while True:
-        try:
-            next(gen)
-        except StopIteration as done:
-            return done.value
-
-
 def test_config_selects_overlap_ppo_and_refuses_several_gpus():
     assert type(make_alg(False, overlap_update=True)) is OverlapPPO and issubclass(OverlapPPO, SyncFreePPO)
     cfg = rsl_rl_cfg(agent(overlap_update=True), logger="jsonl")
@@ -64,7 +56,7 @@ def test_without_lag_the_decoupled_update_is_sync_free_ppos():
         torch.manual_seed(k)
         l_ref = ref.update()
         torch.manual_seed(k)
-        l_new = run(new.overlapped_update(new.storage))
+        l_new = UpdateSteps(new.overlapped_update(new.storage)).finish()
         assert l_new["behaviour_weight_mean"] == pytest.approx(1.0, abs=1e-5)
         assert l_new["behaviour_weight_max"] == pytest.approx(1.0, abs=1e-5)
         for key in l_ref:

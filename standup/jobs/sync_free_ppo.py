@@ -37,6 +37,28 @@ def adapt_learning_rate(lr: torch.Tensor, kl_mean: torch.Tensor, desired_kl: flo
                        torch.where((kl_mean < desired_kl / 2.0) & (kl_mean > 0.0), raise_, lr))
 
 
+class UpdateSteps:
+    """An update as a generator of minibatch steps (:meth:`SyncFreePPO.update_steps`), advanced a few steps at a
+    time; ``losses`` is its return value once it has ended."""
+
+    def __init__(self, gen):
+        self.gen, self.losses = gen, None
+
+    def advance(self, n: int) -> None:
+        for _ in range(n):
+            if self.losses is not None:
+                return
+            try:
+                next(self.gen)
+            except StopIteration as done:
+                self.losses = done.value
+
+    def finish(self) -> dict:
+        while self.losses is None:
+            self.advance(1)
+        return self.losses
+
+
 class SyncFreePPO(PPO):
     """:class:`rsl_rl.algorithms.PPO` whose update syncs the host once (see the module docstring)."""
 
@@ -81,12 +103,7 @@ class SyncFreePPO(PPO):
     def update(self) -> dict[str, float]:
         """rsl_rl's ``PPO.update`` (non-recurrent, no RND/symmetry) with the learning rate and the loss sums
         kept on the device; one ``tolist()`` at the end."""
-        steps = self.update_steps(self.storage)
-        while True:
-            try:
-                next(steps)
-            except StopIteration as done:
-                return done.value
+        return UpdateSteps(self.update_steps(self.storage)).finish()
 
     def update_steps(self, storage):
         """The update on ``storage`` as a generator: it yields after each minibatch's optimiser step (nothing

@@ -15,6 +15,7 @@ from standup.checkpoint import CKPT_RE, atomic_save, latest_checkpoint, load_che
 from standup.checkpoint import widen_actor_history
 from standup.config import AgentCfg
 from standup.jobs.overlap_ppo import OverlapPPO
+from standup.jobs.sync_free_ppo import UpdateSteps
 
 
 def obs_groups(env_groups) -> dict[str, list[str]]:
@@ -269,18 +270,26 @@ class StandUpRunner(OnPolicyRunner):
         """rsl_rl's loop; every rollout's observations and rewards (a device-side :class:`RolloutFlag`, filled
         at each step without a host sync, in place of rsl_rl's per-step ``check_nan``) are checked for NaN/inf
         once an iteration before the PPO update, its losses and the policy std after it (and when an error
-        breaks the rollout, non-finite env outputs are named as its cause); see :class:`FiniteGuard`."""
+        breaks the rollout, non-finite env outputs are named as its cause); see :class:`FiniteGuard`. With
+        :class:`OverlapPPO` (``agent.overlap_update``) the loop is :meth:`_learn_overlapped`, checked alike."""
         start = self.current_learning_iteration
         world = self.gpu_world_size if self.is_distributed else 1
         guard, rollout = FiniteGuard(start, start - 1 if start > 0 else None, world), RolloutFlag()
-        if isinstance(self.alg, OverlapPPO):
-            try:
-                return self._learn_overlapped(num_learning_iterations, init_at_random_ep_len, guard, rollout)
-            except NonFiniteTrainingError:
-                raise
-            except Exception as exc:
-                guard.check_failure(rollout, exc)
-                raise
+        try:
+            if isinstance(self.alg, OverlapPPO):
+                self._learn_overlapped(num_learning_iterations, init_at_random_ep_len, guard, rollout)
+            else:
+                self._learn_checked(num_learning_iterations, init_at_random_ep_len, guard, rollout)
+        except NonFiniteTrainingError:
+            raise
+        except Exception as exc:
+            guard.check_failure(rollout, exc)
+            raise
+
+    def _learn_checked(self, num_learning_iterations: int, init_at_random_ep_len: bool, guard: FiniteGuard,
+                       rollout: RolloutFlag) -> None:
+        """rsl_rl's own loop, its ``alg.update`` and ``alg.process_env_step`` wrapped with the guard and the flag
+        for the call."""
         alg, update, process = self.alg, self.alg.update, self.alg.process_env_step
         own = {k: vars(alg)[k] for k in ("update", "process_env_step") if k in vars(alg)}  # e.g. a profiler's
 
@@ -297,11 +306,6 @@ class StandUpRunner(OnPolicyRunner):
         alg.update, alg.process_env_step = checked_update, flagged_step
         try:
             super().learn(num_learning_iterations, init_at_random_ep_len)
-        except NonFiniteTrainingError:
-            raise
-        except Exception as exc:
-            guard.check_failure(rollout, exc)
-            raise
         finally:
             for k in ("update", "process_env_step"):  # back to the class's methods (or what was set before)
                 if k in own:
@@ -329,11 +333,11 @@ class StandUpRunner(OnPolicyRunner):
         alg.sync_behaviour()
         ready = None  # the rollout collected last iteration, whose update runs beside this iteration's collection
 
-        def start(storage) -> _Steps:
+        def start(storage) -> UpdateSteps:
             alg.wait_for_env()  # the rollout and the behaviour copy are issued before the update touches them
-            return _Steps(alg.overlapped_update(storage))
+            return UpdateSteps(alg.overlapped_update(storage))
 
-        def finish(update: _Steps, it: int) -> dict:
+        def finish(update: UpdateSteps, it: int) -> dict:
             with alg.on_update_stream():
                 losses = update.finish()
             alg.wait_for_update()
@@ -417,27 +421,6 @@ class StandUpRunner(OnPolicyRunner):
         inputs = int(self.alg.actor.state_dict()["obs_normalizer._mean"].shape[-1])
         saved["actor_state_dict"] = widen_actor_history(saved["actor_state_dict"], inputs)
         self.load_dict(saved, load_cfg={"actor": True, "critic": True, "optimizer": False, "iteration": False})
-
-
-class _Steps:
-    """A generator of update steps, advanced a few at a time; ``losses`` is its return value once it ended."""
-
-    def __init__(self, gen):
-        self.gen, self.losses = gen, None
-
-    def advance(self, n: int) -> None:
-        for _ in range(n):
-            if self.losses is not None:
-                return
-            try:
-                next(self.gen)
-            except StopIteration as done:
-                self.losses = done.value
-
-    def finish(self) -> dict:
-        while self.losses is None:
-            self.advance(1)
-        return self.losses
 
 
 def strip_checkpoint(src: str | Path, dst: str | Path) -> dict:
