@@ -120,10 +120,6 @@ class AgentCfg:
     # rsl_rl's PPO update waits for the GPU 4-6 times per minibatch (loss .item()s, KL comparisons);
     # true: standup.jobs.sync_free_ppo.SyncFreePPO, the same update with one host sync per update
     sync_free_update: bool = False
-    # true: standup.jobs.overlap_ppo.OverlapPPO, SyncFreePPO's update of each rollout on a second CUDA stream beside
-    # the next rollout's collection (by the policy one update behind, corrected as decoupled PPO); one GPU only.
-    # No faster than sync_free_update at 8192 worlds on an H100 (README "Throughput")
-    overlap_update: bool = False
     # torch.compile of actor and critic (rsl_rl's torch_compile_mode): null (off), "default" or
     # "max-autotune-no-cudagraphs"; the CUDA-graph modes clash with rsl_rl's forward pattern and are refused
     torch_compile_mode: str | None = None

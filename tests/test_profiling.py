@@ -86,10 +86,12 @@ def test_mode_falls_back_to_wall_clock_off_cuda_and_rejects_unknown_modes():
 @pytest.mark.slow
 def test_bench_prints_the_training_split_adding_up_to_the_iteration_and_the_ratio_line():
     p = subprocess.run([sys.executable, "tools/bench.py", "--worlds", "--steps", "2", "--train-worlds", "4",
-                        "--train-iters", "1", "--device", "cpu"], cwd=ROOT, capture_output=True, text=True,
-                       timeout=600, check=False)
+                        "--train-iters", "1", "--train-steps", "8", "--device", "cpu"], cwd=ROOT, capture_output=True,
+                       text=True, timeout=600, check=False)  # 8 steps a rollout (the task: 24): the profiled
+    # iteration (steps 17-24) holds the overflow check of step 24 (sim.overflow_check_interval)
     assert p.returncode == 0, p.stderr[-3000:]
     out = p.stdout
+    assert "g1_hard, 4 worlds x 8 steps a rollout: " in out, out
     ratio = re.search(r"Training / raw physics, g1_hard, 4 worlds, same process: ([\d,]+) policy steps/s x 8 = "
                       r"([\d,]+) phys steps/s vs raw MuJoCo Warp ([\d,]+) phys steps/s = ([\d.]+)x", out)
     assert ratio, out
@@ -107,7 +109,7 @@ def test_bench_prints_the_training_split_adding_up_to_the_iteration_and_the_rati
                  "resets (event manager + masked writes)", "policy + value forward (alg.act)",
                  "PPO update (alg.update)", "rsl_rl logger, per step", "overflow check (every log_interval)"):
         assert name in rows, (name, out)
-    assert rows["physics (env.sim.step)"][1] == "24" and rows["PPO update (alg.update)"][1] == "1"
+    assert rows["physics (env.sim.step)"][1] == "8" and rows["PPO update (alg.update)"][1] == "1"
     # The rows are exclusive times of nested wrappers whose outermost is runner.learn, and the profiled
     # iteration is perf_counter around that same call: they differ only by one wrapper's entry and exit
     # (microseconds) and the table's 2-decimal rounding -- 1 % (+1 ms) leaves room for neither to matter.
@@ -148,35 +150,9 @@ def test_bench_trains_each_matmul_precision_and_restores_float32(monkeypatch):
     monkeypatch.setattr(StandUpRunner, "__init__", runner_init)
     out, prof = bench.bench_train(2, 1, "cpu", profile="off", raw_steps=1, matmul_precision="high")
     assert calls == ["high", "runner", "highest"] and prof is None
+    assert out["steps_per_env"] == 24  # the task's rollout length where none is asked for
     assert out["matmul_precision"] == "high" and bench.variant(out) == "rsl_rl PPO update, matmul precision high"
     assert bench.variant(dict(out, matmul_precision="highest")) == "rsl_rl PPO update"
-
-
-def test_bench_trains_the_overlapped_update_unprofiled(monkeypatch):
-    """tools/bench.py --update overlap: the stand-up env trains with OverlapPPO (agent.overlap_update), every
-    iteration's rollout updated (the pipeline drained at the end), and no section table (its update has none)."""
-    bench = load_bench()
-    from standup.jobs.overlap_ppo import OverlapPPO
-    from standup.jobs.training import StandUpRunner
-
-    runners, updates = [], []
-    built, steps = StandUpRunner.__init__, OverlapPPO.overlapped_update
-
-    def runner_init(self, *args, **kwargs):
-        built(self, *args, **kwargs)
-        runners.append(self)
-
-    def counted(self, storage):
-        updates.append(storage)
-        return (yield from steps(self, storage))
-
-    monkeypatch.setattr(StandUpRunner, "__init__", runner_init)
-    monkeypatch.setattr(OverlapPPO, "overlapped_update", counted)
-    out, prof = bench.bench_train(2, 3, "cpu", profile="auto", raw_steps=1, update="overlap")
-    assert prof is None and out["update"] == "overlap" and out["steps_per_s"] > 0
-    assert [type(r.alg) for r in runners] == [OverlapPPO]
-    assert len(updates) == 1 + 3  # the warm-up iteration's, then one per timed iteration
-    assert bench.variant(out) == "overlap PPO update"
 
 
 def test_largest_fit_doubles_then_bisects_between_the_last_fit_and_the_first_failure():

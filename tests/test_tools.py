@@ -275,19 +275,27 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
     assert shipped.agent.entropy_coef == 0.003  # robust_ent changes it
     from standup.tasks.mdp_tables import START_FRAMES_PAPER
 
-    paper_hard = composed_task(["task=g1_hard"])
-    for cell, frames, curriculum in (("fast_rsi", -1, None), ("fast_ssc", -1, "anneal_start_frames"),
-                                     ("fast_rev", -1, "anneal_first_frame")):  # the speed issue's shortened stages
-        line = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS=cell, SEEDS="1", FAST_HARD="240"),
-                              capture_output=True, text=True, timeout=60, check=True).stdout
+    paper_hard, paper_soft = composed_task(["task=g1_hard"]), composed_task(["task=g1_soft"])
+    for cell, frames, curriculum, soft_its in (("fast_rsi", -1, None, None), ("fast_ssc", -1, "anneal_start_frames", 40),
+                                               ("fast_rev", -1, "anneal_first_frame", None),
+                                               ("fast_ssc_8k", -1, "anneal_start_frames", None)):  # the speed issue's
+        fast = dict(env, CELLS=cell, SEEDS="1", FAST_HARD="240", **({"FAST_SOFT": str(soft_its)} if soft_its else {}))
+        line = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=fast, capture_output=True, text=True,
+                              timeout=60, check=True).stdout
         assert line.strip().endswith("reproduce.sh default") and 'STAGES="complete"' in line, cell
-        hard = composed_task(["task=g1_hard", *line.split('HARD_ARGS="')[1].split('"')[0].split()])
-        soft = composed_task(["task=g1_soft", *line.split('SOFT_ARGS="')[1].split('"')[0].split()])
-        assert (hard.agent.max_iterations, soft.agent.max_iterations) == (240, 40), cell
+        every = line.split('TRAIN_ARGS="')[1].split('"')[0].split()[2:]  # after seed= and logger=
+        hard = composed_task(["task=g1_hard", *line.split('HARD_ARGS="')[1].split('"')[0].split(), *every])
+        soft = composed_task(["task=g1_soft", *line.split('SOFT_ARGS="')[1].split('"')[0].split(), *every])
+        assert (hard.agent.max_iterations, soft.agent.max_iterations) == (240, soft_its or paper_soft.agent.max_iterations), cell
         assert hard.env.events["start_frame"].params["start_frames"] == frames, cell
         start = hard.env.curriculum.get("start_state")
         assert (start.func if start else None) == curriculum, cell
         assert hard.env.rewards == paper_hard.env.rewards and soft.env.events["start_frame"].params["start_frames"] == START_FRAMES_PAPER
+        for task, paper in ((hard, paper_hard), (soft, paper_soft)):  # fast_ssc_8k: twice the worlds, half the steps
+            worlds, steps = (8192, 12) if cell == "fast_ssc_8k" else (paper.agent.num_envs, paper.agent.num_steps_per_env)
+            assert (task.agent.num_envs, task.agent.num_steps_per_env) == (worlds, steps), cell
+            assert task.agent.num_envs * task.agent.num_steps_per_env == paper.agent.num_envs * paper.agent.num_steps_per_env
+            assert task.agent.num_mini_batches == paper.agent.num_mini_batches, cell
     scaled = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="robust_staged", WORLDS="8192"),
                             capture_output=True, text=True, timeout=60)  # WORLDS scales g1_hard/g1_soft only
     assert scaled.returncode == 2 and "run it without WORLDS" in scaled.stderr and not scaled.stdout

@@ -6,6 +6,7 @@ with single-thread CPU MuJoCo as the baseline. Prints one Markdown table.
   python tools/bench.py --worlds --train-worlds 8192 --profile events --kernel-cache  # training only
   python tools/bench.py --worlds --train-worlds 8192 --profile events --update rsl_rl sync_free --matmul-precision highest high
   python tools/bench.py --worlds --train-iters 0 --scale 16384   # the largest world count that trains on this card
+  python tools/bench.py --worlds --train-worlds 8192 --train-steps 12 --train-iters 25 --profile off  # 4096 x 24's samples
 
 After the throughput table: end-to-end PPO at --train-worlds (rsl_rl's logger working as in a training
 run, with a null writer), its ratio to raw MuJoCo Warp on the same model, world count and process, and
@@ -166,14 +167,12 @@ def timed_learn(runner, iters, device, quiet) -> float:
 
 
 def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=100, logging=True, update="rsl_rl",
-                compile_mode=None, matmul_precision="highest"):
+                compile_mode=None, matmul_precision="highest", steps_per_env=None):
     """End-to-end PPO (collection + update) at ``n`` worlds, g1_hard, and in the same process the raw
     MuJoCo Warp rate of the same model and world count (``raw_steps`` = 0: not measured, no second sim).
-    ``update``: "rsl_rl" (its PPO), "sync_free"
-    (:class:`standup.jobs.sync_free_ppo.SyncFreePPO`, ``agent.sync_free_update=true``) or "overlap" (the update
-    beside the next collection, :mod:`standup.jobs.overlap_ppo`, ``agent.overlap_update=true``; it drains where a
-    training writes its checkpoints (iterations that are multiples of ``agent.save_interval``, 25, and the last of each
-    ``learn`` call), so time 25 iterations to see what a training sees; not profiled: its update has no section of its own); ``compile_mode``:
+    ``steps_per_env``: ``agent.num_steps_per_env``, the steps of each world a rollout (None: the task's).
+    ``update``: "rsl_rl" (its PPO) or "sync_free"
+    (:class:`standup.jobs.sync_free_ppo.SyncFreePPO`, ``agent.sync_free_update=true``); ``compile_mode``:
     ``agent.torch_compile_mode`` (None: eager); ``matmul_precision``: ``agent.matmul_precision`` (set for this
     measurement, "highest" again after it). The first, untimed iteration's wall time is returned as
     ``warmup_s`` (it holds torch.compile's compilation). Then, if ``profile`` is not "off", the same number of
@@ -188,12 +187,13 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
 
     task = tasks.make_task("g1_hard")
     task.env.motion = motion
-    task.agent.sync_free_update = {"rsl_rl": False, "sync_free": True, "overlap": False}[update]
-    task.agent.overlap_update = update == "overlap"
-    if update == "overlap":
-        profile = "off"
+    task.agent.sync_free_update = {"rsl_rl": False, "sync_free": True}[update]
     task.agent.torch_compile_mode = compile_mode
     task.agent.matmul_precision = matmul_precision
+    if steps_per_env is not None:
+        if steps_per_env < 1:
+            raise ValueError(f"steps_per_env must be >= 1, got {steps_per_env}")
+        task.agent.num_steps_per_env = steps_per_env
     fs = task.env.sim.frame_skip
     env = StandUpEnv(task.env, num_envs=n, device=device, log_interval=task.agent.num_steps_per_env)
     raw = bench_raw(env.mj_model, n, raw_steps, device, frame_skip=fs)[0] if raw_steps else float("nan")
@@ -212,8 +212,9 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
         dt = timed_learn(runner, iters, env.device, quiet)
         steps = n * task.agent.num_steps_per_env * iters
         out = {"update": update, "compile": compile_mode, "matmul_precision": matmul_precision, "warmup_s": warmup,
-               "worlds": n, "iters": iters, "frame_skip": fs, "steps_per_s": steps / dt, "raw": raw,
-               "iter_ms": 1e3 * dt / iters, "logging": logging, "device": str(env.device)}
+               "worlds": n, "steps_per_env": task.agent.num_steps_per_env, "iters": iters, "frame_skip": fs,
+               "steps_per_s": steps / dt, "raw": raw, "iter_ms": 1e3 * dt / iters, "logging": logging,
+               "device": str(env.device)}
         prof = None
         if profile != "off":
             mode = ("sync" if str(env.device).startswith("cuda") else "wall") if profile == "auto" else profile
@@ -249,7 +250,8 @@ def profile_report(r, prof) -> str:
                    "overlap, so the profiled iteration is slower than the unprofiled one",
            "events": "CUDA events at every boundary (no added syncs): 'ms' = CPU wall time of the section, "
                      "'GPU ms' = GPU-timeline time between its boundaries (idle gaps included)"}[r["profile_mode"]]
-    return (f"### Where a training iteration goes: g1_hard, {r['worlds']} worlds, {r['iters']} iterations, "
+    return (f"### Where a training iteration goes: g1_hard, {r['worlds']} worlds x {r['steps_per_env']} steps, "
+            f"{r['iters']} iterations, "
             f"{variant(r)}\n\n"
             f"Exclusive time per section (nested sections are subtracted from the one around them), timed by {how}. "
             f"Unprofiled iteration {r['iter_ms']:.1f} ms, profiled {r['profiled_iter_ms']:.1f} ms; logging: "
@@ -396,13 +398,14 @@ def main(argv=None):
     p.add_argument("--steps", type=int, default=100, help="policy steps timed per measurement")
     p.add_argument("--train-worlds", type=int, default=8192)
     p.add_argument("--train-iters", type=int, default=3)
+    p.add_argument("--train-steps", type=int, default=None, metavar="T",
+                   help="steps of each world a rollout (agent.num_steps_per_env; default: the task's), e.g. "
+                        "--train-worlds 8192 --train-steps 12 for the samples of 4096 x 24 an iteration")
     p.add_argument("--profile", choices=["auto", "sync", "events", "off"], default="auto",
                    help="time the training iteration's sections (auto: sync on CUDA, wall clock on CPU)")
-    p.add_argument("--update", nargs="+", choices=["rsl_rl", "sync_free", "overlap"], default=["rsl_rl"],
-                   help="PPO update(s) to train with, one after the other in this process: rsl_rl's, "
-                        "SyncFreePPO's (agent.sync_free_update=true: one host sync per update) or OverlapPPO's "
-                        "(agent.overlap_update=true: beside the next collection, on a second CUDA stream; "
-                        "not profiled)")
+    p.add_argument("--update", nargs="+", choices=["rsl_rl", "sync_free"], default=["rsl_rl"],
+                   help="PPO update(s) to train with, one after the other in this process: rsl_rl's, or "
+                        "SyncFreePPO's (agent.sync_free_update=true: one host sync per update)")
     p.add_argument("--compile", nargs="+", choices=["off", *COMPILE_MODES[1:]], default=["off"],
                    help="agent.torch_compile_mode(s) of actor and critic, each trained with every --update")
     p.add_argument("--matmul-precision", nargs="+", choices=list(MATMUL_PRECISIONS), default=["highest"],
@@ -432,6 +435,8 @@ def main(argv=None):
 
         print(json.dumps(scale_child(a.scale_child, a.device, a.motion)))
         return
+    if a.train_steps is not None and a.train_steps < 1:
+        p.error(f"--train-steps {a.train_steps}: need >= 1")
     if a.scale is not None and (a.scale < 1 or a.scale_max < a.scale or a.scale_refine < 0):
         p.error(f"--scale {a.scale} --scale-max {a.scale_max} --scale-refine {a.scale_refine}: need 1 <= N <= max, "
                 "refine >= 0")
@@ -461,8 +466,9 @@ def main(argv=None):
     for update, compile_mode, precision in variants:  # each variant printed when measured (time-limited runs)
         train, prof = bench_train(a.train_worlds, a.train_iters, a.device, a.motion, a.profile, a.steps,
                                   logging=not a.no_train_logging, update=update, compile_mode=compile_mode,
-                                  matmul_precision=precision)
-        print(f"\nEnd-to-end PPO (collection + {variant(train)}), g1_hard, {a.train_worlds} worlds: "
+                                  matmul_precision=precision, steps_per_env=a.train_steps)
+        print(f"\nEnd-to-end PPO (collection + {variant(train)}), g1_hard, {a.train_worlds} worlds x "
+              f"{train['steps_per_env']} steps a rollout: "
               f"{train['steps_per_s']:,.0f} policy steps/s ({train['iter_ms']:.1f} ms / iteration; first "
               f"iteration {train['warmup_s']:.1f} s)")
         print(ratio_line(train))

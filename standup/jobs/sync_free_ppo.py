@@ -37,28 +37,6 @@ def adapt_learning_rate(lr: torch.Tensor, kl_mean: torch.Tensor, desired_kl: flo
                        torch.where((kl_mean < desired_kl / 2.0) & (kl_mean > 0.0), raise_, lr))
 
 
-class UpdateSteps:
-    """An update as a generator of minibatch steps (:meth:`SyncFreePPO.update_steps`), advanced a few steps at a
-    time; ``losses`` is its return value once it has ended."""
-
-    def __init__(self, gen):
-        self.gen, self.losses = gen, None
-
-    def advance(self, n: int) -> None:
-        for _ in range(n):
-            if self.losses is not None:
-                return
-            try:
-                next(self.gen)
-            except StopIteration as done:
-                self.losses = done.value
-
-    def finish(self) -> dict:
-        while self.losses is None:
-            self.advance(1)
-        return self.losses
-
-
 class SyncFreePPO(PPO):
     """:class:`rsl_rl.algorithms.PPO` whose update syncs the host once (see the module docstring)."""
 
@@ -103,15 +81,9 @@ class SyncFreePPO(PPO):
     def update(self) -> dict[str, float]:
         """rsl_rl's ``PPO.update`` (non-recurrent, no RND/symmetry) with the learning rate and the loss sums
         kept on the device; one ``tolist()`` at the end."""
-        return UpdateSteps(self.update_steps(self.storage)).finish()
-
-    def update_steps(self, storage):
-        """The update on ``storage`` as a generator: it yields after each minibatch's optimiser step (nothing
-        waits for the device there) and returns the loss dict (the one host sync) when it ends; ``update()``
-        runs it to the end at once, ``standup.jobs.overlap_ppo`` a few minibatches between environment steps."""
         sums = torch.zeros(3, device=self.device)  # value, surrogate, entropy
         adaptive = self.desired_kl is not None and self.schedule == "adaptive"
-        for batch in storage.mini_batch_generator(self.num_mini_batches, self.num_learning_epochs):
+        for batch in self.storage.mini_batch_generator(self.num_mini_batches, self.num_learning_epochs):
             if self.normalize_advantage_per_mini_batch:
                 with torch.no_grad():
                     batch.advantages = (batch.advantages - batch.advantages.mean()) / (batch.advantages.std() + 1e-8)
@@ -158,14 +130,13 @@ class SyncFreePPO(PPO):
             nn.utils.clip_grad_norm_(self.critic.parameters(), self.max_grad_norm)
             self.optimizer.step()
             sums += torch.stack([value_loss, surrogate_loss, entropy_mean]).detach().float()
-            yield
 
-        obs = storage.observations.flatten(0, 1)
+        obs = self.storage.observations.flatten(0, 1)
         self.actor.update_normalization(obs)
         self.critic.update_normalization(obs)
 
         num_updates = self.num_learning_epochs * self.num_mini_batches
         *means, lr = torch.cat([sums / num_updates, self._lr.view(1)]).tolist()  # the update's one host sync
         self.learning_rate = lr
-        storage.clear()
+        self.storage.clear()
         return dict(zip(("value", "surrogate", "entropy"), means))

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import os
-import time
 from pathlib import Path
 
 import torch
@@ -14,8 +13,6 @@ from rsl_rl.utils.logger import Logger
 from standup.checkpoint import CKPT_RE, atomic_save, latest_checkpoint, load_checkpoint  # noqa: F401 (re-exported)
 from standup.checkpoint import widen_actor_history
 from standup.config import AgentCfg
-from standup.jobs.overlap_ppo import OverlapPPO
-from standup.jobs.sync_free_ppo import UpdateSteps
 
 
 def obs_groups(env_groups) -> dict[str, list[str]]:
@@ -42,10 +39,6 @@ def rsl_rl_cfg(agent: AgentCfg, logger: str = "tensorboard", wandb_project: str 
         log = {"class_name": "standup.logwriter.JsonlLogWriter"}
     else:
         raise ValueError(f"logger must be 'tensorboard', 'wandb' or 'jsonl', got {logger!r}")
-    if agent.overlap_update:
-        algorithm = "standup.jobs.overlap_ppo:OverlapPPO"
-    else:
-        algorithm = "standup.jobs.sync_free_ppo:SyncFreePPO" if agent.sync_free_update else "rsl_rl.algorithms.PPO"
     return {
         "num_steps_per_env": agent.num_steps_per_env,
         "save_interval": agent.save_interval,
@@ -57,7 +50,8 @@ def rsl_rl_cfg(agent: AgentCfg, logger: str = "tensorboard", wandb_project: str 
         "actor": actor,
         "critic": dict(model),
         "algorithm": {
-            "class_name": algorithm,
+            "class_name": ("standup.jobs.sync_free_ppo:SyncFreePPO" if agent.sync_free_update
+                           else "rsl_rl.algorithms.PPO"),
             "num_learning_epochs": agent.num_learning_epochs,
             "num_mini_batches": agent.num_mini_batches,
             "clip_param": agent.clip_param,
@@ -270,26 +264,10 @@ class StandUpRunner(OnPolicyRunner):
         """rsl_rl's loop; every rollout's observations and rewards (a device-side :class:`RolloutFlag`, filled
         at each step without a host sync, in place of rsl_rl's per-step ``check_nan``) are checked for NaN/inf
         once an iteration before the PPO update, its losses and the policy std after it (and when an error
-        breaks the rollout, non-finite env outputs are named as its cause); see :class:`FiniteGuard`. With
-        :class:`OverlapPPO` (``agent.overlap_update``) the loop is :meth:`_learn_overlapped`, checked alike."""
+        breaks the rollout, non-finite env outputs are named as its cause); see :class:`FiniteGuard`."""
         start = self.current_learning_iteration
         world = self.gpu_world_size if self.is_distributed else 1
         guard, rollout = FiniteGuard(start, start - 1 if start > 0 else None, world), RolloutFlag()
-        try:
-            if isinstance(self.alg, OverlapPPO):
-                self._learn_overlapped(num_learning_iterations, init_at_random_ep_len, guard, rollout)
-            else:
-                self._learn_checked(num_learning_iterations, init_at_random_ep_len, guard, rollout)
-        except NonFiniteTrainingError:
-            raise
-        except Exception as exc:
-            guard.check_failure(rollout, exc)
-            raise
-
-    def _learn_checked(self, num_learning_iterations: int, init_at_random_ep_len: bool, guard: FiniteGuard,
-                       rollout: RolloutFlag) -> None:
-        """rsl_rl's own loop, its ``alg.update`` and ``alg.process_env_step`` wrapped with the guard and the flag
-        for the call."""
         alg, update, process = self.alg, self.alg.update, self.alg.process_env_step
         own = {k: vars(alg)[k] for k in ("update", "process_env_step") if k in vars(alg)}  # e.g. a profiler's
 
@@ -306,82 +284,17 @@ class StandUpRunner(OnPolicyRunner):
         alg.update, alg.process_env_step = checked_update, flagged_step
         try:
             super().learn(num_learning_iterations, init_at_random_ep_len)
+        except NonFiniteTrainingError:
+            raise
+        except Exception as exc:
+            guard.check_failure(rollout, exc)
+            raise
         finally:
             for k in ("update", "process_env_step"):  # back to the class's methods (or what was set before)
                 if k in own:
                     setattr(alg, k, own[k])
                 else:
                     delattr(alg, k)
-
-    def _learn_overlapped(self, num_learning_iterations: int, init_at_random_ep_len: bool, guard: FiniteGuard,
-                          rollout: RolloutFlag) -> None:
-        """rsl_rl's loop with the update of the last rollout beside the collection of this one
-        (:mod:`standup.jobs.overlap_ppo`): its minibatches are issued on the update stream, a few after each env
-        step; the two streams meet at the iteration's end. At a checkpoint (and at the end) the update of the
-        rollout just collected runs at once, so that ``model_<it>.pt`` holds the updates of rollouts 0..it, as
-        synchronous PPO's does; the next rollout is then collected by the learner itself."""
-        env, alg, logger, cfg = self.env, self.alg, self.logger, self.cfg
-        if init_at_random_ep_len:
-            env.episode_length_buf = torch.randint_like(env.episode_length_buf, high=int(env.max_episode_length))
-        obs = env.get_observations().to(self.device)
-        alg.train_mode()
-        logger.init_logging_writer()
-        steps_per_env = cfg["num_steps_per_env"]
-        per_step = -(-alg.num_learning_epochs * alg.num_mini_batches // steps_per_env)  # minibatches per env step
-        start_it = self.current_learning_iteration
-        total_it = start_it + num_learning_iterations
-        alg.sync_behaviour()
-        ready = None  # the rollout collected last iteration, whose update runs beside this iteration's collection
-
-        def start(storage) -> UpdateSteps:
-            alg.wait_for_env()  # the rollout and the behaviour copy are issued before the update touches them
-            return UpdateSteps(alg.overlapped_update(storage))
-
-        def finish(update: UpdateSteps, it: int) -> dict:
-            with alg.on_update_stream():
-                losses = update.finish()
-            alg.wait_for_update()
-            guard.iteration = it
-            guard.check(losses, alg.get_policy().output_std)
-            return losses
-
-        for it in range(start_it, total_it):
-            t0 = time.time()
-            update = start(ready) if ready is not None else None
-            for _ in range(steps_per_env):
-                with torch.inference_mode():
-                    actions = alg.act(obs)
-                    obs, rewards, dones, extras = env.step(actions.to(env.device))
-                    obs, rewards, dones = obs.to(self.device), rewards.to(self.device), dones.to(self.device)
-                    rollout.step(obs, rewards, dones)
-                    alg.process_env_step(obs, rewards, dones, extras)
-                    logger.process_env_step(rewards, dones, extras, None)
-                if update is not None:
-                    with alg.on_update_stream():
-                        update.advance(per_step)
-            with torch.inference_mode():
-                alg.compute_returns(obs)
-            t1 = time.time()
-            losses = finish(update, it - 1) if update is not None else {}  # named after its rollout
-            guard.iteration = it
-            guard.check_rollout(rollout)  # this rollout, before an update reads it
-            ready = alg.swap_storage()
-            save = logger.writer is not None and (it % cfg["save_interval"] == 0 or it == total_it - 1)
-            if save:  # drain: this rollout's update now, so that the checkpoint is synchronous PPO's
-                losses, ready = finish(start(ready), it), None
-            alg.sync_behaviour()
-            self.current_learning_iteration = it
-            policy = alg.get_policy() if losses else alg.behaviour_actor  # the learner's std once it has one
-            logger.log(it=it, start_it=start_it, total_it=total_it, collect_time=t1 - t0,
-                       learn_time=time.time() - t1, loss_dict=losses, learning_rate=alg.learning_rate,
-                       action_std=policy.output_std, rnd_weight=None)
-            if save:
-                self.save(os.path.join(logger.log_dir, f"model_{it}.pt"))
-        if ready is not None:  # no log writer (no checkpoints): the last rollout's update all the same
-            finish(start(ready), total_it - 1)
-            alg.sync_behaviour()
-        if logger.writer is not None:
-            logger.stop_logging_writer()
 
     def save(self, path: str, infos: dict | None = None) -> None:
         infos = dict(infos or {})
