@@ -107,7 +107,8 @@ def test_bench_prints_the_training_split_adding_up_to_the_iteration_and_the_rati
     total = rows.pop("**total**")[0]
     for name in ("physics (env.sim.step)", "observation terms", "reward terms", "termination terms",
                  "resets (event manager + masked writes)", "policy + value forward (alg.act)",
-                 "PPO update (alg.update)", "rsl_rl logger, per step", "overflow check (every log_interval)"):
+                 "PPO update (alg.update)", "rsl_rl logger, per step",
+                 "overflow check (every sim.overflow_check_interval steps)"):
         assert name in rows, (name, out)
     assert rows["physics (env.sim.step)"][1] == "8" and rows["PPO update (alg.update)"][1] == "1"
     # The rows are exclusive times of nested wrappers whose outermost is runner.learn, and the profiled

@@ -120,7 +120,7 @@ TRAIN_SECTIONS = (  # (object path from (runner, env), attribute, row) in the ta
     ("env", "_accumulate_log", "episode sums for the log"),
     ("env", "step", "env.step: rest (actions, reference, extras)"),
     ("env", "_flush_log", "env log flush (every log_interval)"),
-    ("env.sim", "check_overflow", "overflow check (every log_interval)"),
+    ("env.sim", "check_overflow", "overflow check (every sim.overflow_check_interval steps)"),
     ("runner.alg", "act", "policy + value forward (alg.act)"),
     ("runner.alg", "process_env_step", "rollout storage (alg.process_env_step)"),
     ("opr", "check_nan", "rsl_rl check_nan (per step)"),  # off (check_for_nan=False): RolloutFlag instead
