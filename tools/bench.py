@@ -190,9 +190,7 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
     task.agent.sync_free_update = {"rsl_rl": False, "sync_free": True}[update]
     task.agent.torch_compile_mode = compile_mode
     task.agent.matmul_precision = matmul_precision
-    if steps_per_env is not None:
-        if steps_per_env < 1:
-            raise ValueError(f"steps_per_env must be >= 1, got {steps_per_env}")
+    if steps_per_env is not None:  # checked by main (--train-steps)
         task.agent.num_steps_per_env = steps_per_env
     fs = task.env.sim.frame_skip
     env = StandUpEnv(task.env, num_envs=n, device=device, log_interval=task.agent.num_steps_per_env)

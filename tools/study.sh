@@ -57,17 +57,13 @@
 #             actions are clipped to [-1, 1], so past std ~1 the bonus raises the std at little cost to the
 #             return; the shipped policy's action std (mean of 29) rose from 1.06 to 1.89 over its 800 iterations
 #   fast_rsi, fast_ssc, fast_rev  the speed issue's time to standing: the default motion with the hard stage
-#             shortened to FAST_HARD iterations (360, half of g1_hard's; FAST_SOFT, if set, shortens the soft stage too:
-#             at 40, fast_ssc seed 2's soft stage fell where its hard stage stood, policies/README.md 2026-12-24), the
-#             hard stage's start frames drawn over the whole motion (start=whole), narrowed from it to the first
+#             shortened to FAST_HARD iterations (360, half of g1_hard's; FAST_SOFT, if set, shortens the soft stage too),
+#             the hard stage's start frames drawn over the whole motion (start=whole), narrowed from it to the first
 #             6 frames by 70 % of training (start=curriculum), or from its last quarter back to frame 0 (start=reverse);
-#             the soft stage and the evaluations start from the first frames (the default cell, g1_hard's iterations, sat
-#             up at ~280 and stood from ~560-600; at 360 every fast_ssc and fast_rsi hard stage run stood, but of 1000
-#             noisy worlds on the soft floor 96.7 % (fast_ssc seed 1) and 81.4 % (fast_rsi seed 1) after a 40-iteration soft stage)
+#             the soft stage and the evaluations start from the first frames (results: policies/README.md, 2026-12-24)
 #   fast_ssc_8k  fast_ssc at 8192 worlds x 12 steps a rollout (every stage): the same samples an iteration, the same
-#             minibatches and iterations, so the same PPO updates, with twice the worlds stepped at once (the 2026-12-21
-#             trainings on one H100: 181 k policy steps/s at 8192 worlds, 132 k at 4096); not WORLDS=8192, which
-#             halves the iterations (and never stood)
+#             minibatches and iterations, so the same PPO updates, with twice the worlds stepped at once; not
+#             WORLDS=8192, which halves the iterations
 #   roll      the second shipped motion (motions/roll_standup.csv: roll onto the front, hands and knees, rise), the
 #             paper's protocol like default; the issue asks for it trained the same way and shipped if it stands
 # WORLDS=N (the tasks' num_envs: 4096) trains every stage at N worlds with the same samples and the same
