@@ -13,6 +13,8 @@
 #              ends there, the arms solved for it: slide (from the last pose's spots to this pose's on a straight
 #              line), hold (this pose's arms solved to keep the last pose's spots) or release (held on the last
 #              pose's spots up to the fraction hands_by of the segment, then the arms blend into this pose's)
+#   no_slip (on a key pose, standup/motion/authoring/no_slip.py): in the segment that ends there the root moves
+#              over the floor so that the geoms touching it do not slide on average: the body travels as it rolls
 # Rolling onto the front keeps the head where it was, so the robot rises facing the other way (heading +90 deg,
 # the `stand` keyframe turned by 180 deg). An earlier version pivoted 180 deg on its front to keep the
 # keyframe's heading: that dragged the hands 3.8-4.2 m over the floor (tools/make_default_motion.py's slide check).
@@ -27,6 +29,7 @@ key_poses:
 
   - name: side               # rolled onto the right side, top leg bent forward, arms swung overhead
     duration: 1.0
+    no_slip: true            # the body travels as it rolls (the root moves so the geoms it lies on do not slide)
     root_rpy_deg: [0, -90, 0]
     root_rot_deg: [[x, 90]]
     solve: [root_z, right_hip_roll_joint, right_shoulder_roll_joint]
@@ -38,6 +41,7 @@ key_poses:
 
   - name: prone              # on the front, arms overhead on the floor
     duration: 1.0
+    no_slip: true
     root_rpy_deg: [0, -90, 0]
     root_rot_deg: [[x, 180]]
     solve: [root_z, root_pitch, shoulder_pitch, hip_pitch]

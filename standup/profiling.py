@@ -1,4 +1,5 @@
-"""Where a training iteration's time goes: section timers wrapped around live objects' methods.
+"""Where a training iteration's time goes: section timers wrapped around live objects' methods; and how old the
+process is (``process_age``: the start-up a training pays before its first iteration).
 
 For benchmarks only (``tools/bench.py``): nothing here runs unless a caller wraps methods, and
 every wrap is undone on ``restore()`` / leaving the ``with`` block. Sections nest; each one's
@@ -24,6 +25,7 @@ would stay on the host there (e.g. the optimiser's step counters).
 
 from __future__ import annotations
 
+import os
 import time
 from collections import defaultdict
 from contextlib import contextmanager
@@ -34,6 +36,18 @@ OUTSIDE = "(outside any section)"
 _MISSING = object()
 SYNC_METHODS = ("item", "tolist", "cpu", "numpy", "nonzero", "__bool__", "__float__", "__int__", "__index__",
                 "__format__")
+
+
+def process_age() -> float | None:
+    """Seconds since this process started (the kernel's start time in ``/proc/self/stat``, so the interpreter's
+    start and every import count), or None where there is no ``/proc`` (not Linux)."""
+    try:
+        with open("/proc/self/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()  # after "pid (comm)"; comm may hold spaces
+        started = int(fields[19]) / os.sysconf("SC_CLK_TCK")  # field 22 of stat(5): starttime, ticks since boot
+        return time.clock_gettime(time.CLOCK_BOOTTIME) - started
+    except (OSError, ValueError, IndexError, AttributeError):
+        return None
 
 
 class Profiler:

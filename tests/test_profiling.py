@@ -37,6 +37,20 @@ def load_bench():
     spec.loader.exec_module(bench)
     return bench
 
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="process_age reads Linux's /proc")
+def test_process_age_counts_from_the_process_start_not_from_the_import():
+    # a child that sleeps 1.5 s before it imports: its age after the import is at least that, and the parent's
+    # wall-clock around the whole child bounds it from above
+    code = ("import time; time.sleep(1.5); from standup.profiling import process_age; "
+            "t = time.time(); a = process_age(); print(a, time.time() - t)")
+    t0 = time.time()
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=Path(__file__).resolve().parent.parent).stdout.split()
+    wall = time.time() - t0
+    age = float(out[0])
+    assert 1.5 <= age <= wall + 0.02  # /proc's start time is in clock ticks (10 ms)
+
+
 def test_nested_sections_are_exclusive_and_add_up_to_the_wall_time():
     loop = Loop()
     with Profiler("cpu") as p:
@@ -97,6 +111,10 @@ def test_bench_prints_the_training_split_adding_up_to_the_iteration_and_the_rati
     assert ratio, out
     pol, phys, raw, x = (float(g.replace(",", "")) for g in ratio.groups())
     assert phys == pytest.approx(8 * pol, abs=8) and x == pytest.approx(phys / raw, abs=0.01)
+    own = re.search(r"raw from the training's own states \(.*, ([\d.]+) contacts a world\): ([\d,]+) phys steps/s = "
+                    r"([\d.]+)x", out)
+    assert own, out
+    assert float(own.group(3)) == pytest.approx(phys / float(own.group(2).replace(",", "")), abs=0.01)
 
     profiled = float(re.search(r"profiled ([\d.]+) ms", out).group(1))
     rows = {}
@@ -154,6 +172,19 @@ def test_bench_trains_each_matmul_precision_and_restores_float32(monkeypatch):
     assert out["steps_per_env"] == 24  # the task's rollout length where none is asked for
     assert out["matmul_precision"] == "high" and bench.variant(out) == "rsl_rl PPO update, matmul precision high"
     assert bench.variant(dict(out, matmul_precision="highest")) == "rsl_rl PPO update"
+
+
+def test_raw_physics_steps_from_the_states_it_is_given():
+    """bench_raw from given states (a training's): worlds held 1 m above the floor touch nothing, lying ones do."""
+    from standup.sim import floor, scene
+
+    bench = load_bench()
+    m = scene.build_model(floor.preset("hard"))
+    q = torch.tensor(bench.lying_states(m, 2, noise=0.0), dtype=torch.float32)  # the keyframe: no self-contact
+    _, lying, _ = bench.bench_raw(m, 2, 5, "cpu", states=(q, torch.zeros(2, m.nv), q[:, 7:]))  # settled: 11
+    q[:, 2] += 1.0
+    _, flying, most = bench.bench_raw(m, 2, 5, "cpu", states=(q, torch.zeros(2, m.nv), q[:, 7:]))
+    assert lying >= 8 and flying == 0 and most == 0
 
 
 def test_largest_fit_doubles_then_bisects_between_the_last_fit_and_the_first_failure():

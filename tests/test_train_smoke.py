@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -29,7 +30,9 @@ COMMON = [
 
 def test_train_logs_checkpoints_and_resumes(tmp_path):
     run = tmp_path / "run"
+    t0 = time.time()
     out = train(*COMMON, "agent.max_iterations=2", f"checkpoint_dir={run}", "env.rewards.pose.weight=3.5")
+    first_wall = time.time() - t0
     assert (run / "model_0.pt").exists() and (run / "model_1.pt").exists()
     assert not list(run.glob("*.tmp*"))  # atomic writes leave no partial files
     rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
@@ -53,7 +56,9 @@ def test_train_logs_checkpoints_and_resumes(tmp_path):
     assert provenance.check(ck1, motion) and "qpos column 7" in provenance.check(ck1, motion)[0]
 
     # resume repeats neither the task nor its overrides: they come from the run's config.yaml
+    t0 = time.time()
     out = train("device=cpu", "logger=jsonl", "agent.max_iterations=3", f"resume={run}")
+    resume_wall = time.time() - t0
     assert "resumed" in out and "at iteration 2" in out and "worlds=4" in out
     ck2 = torch.load(run / "model_2.pt", weights_only=False)
     assert ck2["iter"] == 2
@@ -61,6 +66,15 @@ def test_train_logs_checkpoints_and_resumes(tmp_path):
     rows = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
     assert rows[-1]["iteration"] == 2
     assert "weight: 3.5" in (run / "config.yaml").read_text()  # the resumed run kept its overrides
+
+    # each iteration logs its process's age and count: the run's wall-clock goes on over the resume
+    from standup.eval.training_log import process_seconds
+
+    assert [r["Perf/process_iteration"] for r in rows] == [1, 2, 1]
+    first, second = rows[0]["Perf/process_age"], rows[1]["Perf/process_age"]
+    assert 1.0 < first < second < first_wall  # imports and the env's build count; the whole command is longer
+    assert 1.0 < rows[2]["Perf/process_age"] < resume_wall
+    assert process_seconds(rows) == {0: first, 1: second, 2: second + rows[2]["Perf/process_age"]}
 
 
 def test_soft_finetune_starts_from_a_checkpoint_with_curriculum(tmp_path):

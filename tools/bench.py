@@ -9,7 +9,8 @@ with single-thread CPU MuJoCo as the baseline. Prints one Markdown table.
   python tools/bench.py --worlds --train-worlds 8192 --train-steps 12 --train-iters 25 --profile off  # 4096 x 24's samples
 
 After the throughput table: end-to-end PPO at --train-worlds (rsl_rl's logger working as in a training
-run, with a null writer), its ratio to raw MuJoCo Warp on the same model, world count and process, and
+run, with a null writer), its ratio to raw MuJoCo Warp on the same model, world count and process (from the lying
+pose, and from the states the training left its worlds in), and
 a table of where an iteration's time goes (section timers wrapped around the env's and runner's
 methods in this process only, see standup/profiling.py). --kernel-cache adds the first env build's
 cost with a cold and a warm Warp kernel cache.
@@ -54,11 +55,17 @@ def gpu_used_gib(device) -> float:
     return (total - free) / 2**30
 
 
-def bench_raw(m, n, steps, device, frame_skip=8):
-    """Physics steps/s of bare WarpSim (8 substeps per CUDA-graph launch), from a lying pose."""
+def bench_raw(m, n, steps, device, frame_skip=8, states=None):
+    """(physics steps/s, mean and max active contacts a world) of bare WarpSim (8 substeps per CUDA-graph launch),
+    from a lying pose or from ``states`` (qpos, qvel, ctrl) of ``n`` worlds, e.g. a training's, with the actuators
+    held at ``ctrl``."""
     sim = WarpSim(m, n, device=device, substeps=frame_skip)
-    q = torch.tensor(lying_states(m, n), dtype=torch.float32, device=sim.torch_device)
-    sim.set_state(torch.arange(n, device=sim.torch_device), q, torch.zeros(n, m.nv, device=sim.torch_device), q[:, 7:])
+    ids = torch.arange(n, device=sim.torch_device)
+    if states is None:
+        q = torch.tensor(lying_states(m, n), dtype=torch.float32, device=sim.torch_device)
+        sim.set_state(ids, q, torch.zeros(n, m.nv, device=sim.torch_device), q[:, 7:])
+    else:
+        sim.set_state(ids, *(x.to(sim.torch_device) for x in states))
     sim.forward()
     sim.step()  # compile / capture
     sync(sim.torch_device)
@@ -213,6 +220,9 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
                "worlds": n, "steps_per_env": task.agent.num_steps_per_env, "iters": iters, "frame_skip": fs,
                "steps_per_s": steps / dt, "raw": raw, "iter_ms": 1e3 * dt / iters, "logging": logging,
                "device": str(env.device)}
+        if raw_steps:  # the same bare stepping from the worlds' states where training left them (rising, standing)
+            states = (env.sim.qpos.clone(), env.sim.qvel.clone(), env.sim.ctrl.clone())
+            out["raw_train"], out["raw_train_contacts"], _ = bench_raw(env.mj_model, n, raw_steps, device, fs, states)
         prof = None
         if profile != "off":
             mode = ("sync" if str(env.device).startswith("cuda") else "wall") if profile == "auto" else profile
@@ -237,9 +247,14 @@ def variant(r) -> str:
 
 def ratio_line(r) -> str:
     phys = r["steps_per_s"] * r["frame_skip"]
-    return (f"Training / raw physics, g1_hard, {r['worlds']} worlds, same process: {r['steps_per_s']:,.0f} policy "
+    line = (f"Training / raw physics, g1_hard, {r['worlds']} worlds, same process: {r['steps_per_s']:,.0f} policy "
             f"steps/s x {r['frame_skip']} = {phys:,.0f} phys steps/s vs raw MuJoCo Warp {r['raw']:,.0f} phys steps/s "
             f"= {phys / r['raw']:.2f}x (target >= 0.85x)")
+    if "raw_train" in r:
+        line += (f"; raw from the training's own states (where its worlds were after the timed iterations, "
+                 f"{r['raw_train_contacts']:.1f} contacts a world): {r['raw_train']:,.0f} phys steps/s = "
+                 f"{phys / r['raw_train']:.2f}x")
+    return line
 
 
 def profile_report(r, prof) -> str:

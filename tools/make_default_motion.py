@@ -48,6 +48,10 @@ def report(path: Path, info: dict, check: bool) -> None:
         print(f"  {k:26s} {v:.5g}" if isinstance(v, float) else f"  {k:26s} {v}")
     print(format_slide(floor_slide(motion, model)))
     print(format_limbs_balance(limbs_balance(motion, model)))
+    if any(info.get("no_slip_shift", [])):
+        dx, dy = info["no_slip_shift"]
+        print(f"rolling without slipping (key-pose option no_slip): the root travels {dx:+.3f} m x, {dy:+.3f} m y "
+              f"({(dx * dx + dy * dy) ** 0.5:.3f} m) more than the key poses place it")
     if info["hand_error"]:
         print("hands held on the floor (key-pose option hands), farthest off their spots: " + ", ".join(
             f"{n} {e * 1000:.0f} mm" for n, e in info["hand_error"].items()))

@@ -102,10 +102,11 @@ if [[ " $STAGES " == *" ablation "* ]]; then
   play "$RESULTS/play_track_soft" checkpoint="$RESULTS/track_soft" floor=soft label=tracking_only; tables+=("$RESULTS/play_track_soft")
 fi
 if [[ " $STAGES " == *" complete "* ]]; then
+  # the two the targets read first (a DEADLINE may stop the job between them), the hard stage on its floor last
   play "$RESULTS/play_g1_soft" checkpoint="$RESULTS/g1_soft" floor=soft label=complete_reward
-  play "$RESULTS/play_g1_hard" checkpoint="$RESULTS/g1_hard" floor=hard label=g1_hard_on_hard
   play "$RESULTS/stat_g1_soft" checkpoint="$RESULTS/g1_soft" floor=soft num_envs="${STAT_WORLDS:-1000}" noise=train \
     video=false snapshots=0 label=complete_reward_noisy
+  play "$RESULTS/play_g1_hard" checkpoint="$RESULTS/g1_hard" floor=hard label=g1_hard_on_hard
   tables+=("$RESULTS/play_g1_soft" "$RESULTS/stat_g1_soft" "$RESULTS/play_g1_hard")
 fi
 if [[ " $STAGES " == *" robust "* || " $STAGES " == *" robust_staged "* ]]; then

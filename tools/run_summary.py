@@ -13,10 +13,13 @@ pelvis height of finished episodes, the standing-reward terms and the terminatio
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from standup.eval import training_log  # noqa: E402
 
 DEFAULT_KEYS = (
     "Train/mean_reward",
@@ -32,58 +35,11 @@ DEFAULT_KEYS = (
 
 
 def read_metrics(path: Path, raw: bool = False) -> list[dict]:
-    """One dict per iteration: from ``metrics.jsonl`` (or the file given), else the folder's TensorBoard event files.
-    ``raw``: the jsonl rows as written, a resumed run's repeated iterations included (``segments``)."""
-    f = path / "metrics.jsonl" if path.is_dir() else path
-    events = sorted(path.glob("events.out.tfevents.*")) if path.is_dir() else []
-    if path.is_dir() and not f.exists() and events:
-        if raw:
-            raise SystemExit(f"run_summary: {path} has TensorBoard logs only; --segments needs metrics.jsonl (logger=jsonl)")
-        return read_tensorboard(events)
-    if path.name.startswith("events.out.tfevents."):
-        return read_tensorboard([path])
-    if not f.exists():
-        raise SystemExit(f"run_summary: no metrics file at {f} and no TensorBoard events.out.tfevents.* in {path}")
-    rows = []
-    for n, line in enumerate(f.read_text().splitlines(), 1):
-        if line.strip():
-            try:
-                rows.append(json.loads(line))
-            except json.JSONDecodeError as e:
-                raise SystemExit(f"run_summary: {f}:{n} is not JSON ({e})") from None
-    if not rows:
-        raise SystemExit(f"run_summary: {f} is empty")
-    return rows if raw else drop_redone(rows)
-
-
-def read_tensorboard(files: list[Path]) -> list[dict]:
-    """The scalars of TensorBoard event files, one dict per step (= PPO iteration). A resumed run writes a
-    new file that repeats the steps after its last checkpoint: the later file's values win."""
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
-    by_step: dict[int, dict] = {}
-    for f in sorted(files, key=lambda p: p.stat().st_mtime):
-        acc = EventAccumulator(str(f), size_guidance={"scalars": 0})
-        acc.Reload()
-        for tag in acc.Tags()["scalars"]:
-            for e in acc.Scalars(tag):
-                by_step.setdefault(int(e.step), {"iteration": int(e.step)})[tag] = float(e.value)
-    if not by_step:
-        raise SystemExit(f"run_summary: no scalars in {', '.join(str(f) for f in files)}")
-    return [by_step[k] for k in sorted(by_step)]
-
-
-def drop_redone(rows: list[dict]) -> list[dict]:
-    """A resumed run repeats the iterations after its last checkpoint (a run killed at 316 and
-    resumed from model_310.pt logs 311-316 twice): keep the rows of the run that continued."""
-    kept: list[dict] = []
-    for r in rows:
-        it = r.get("iteration")
-        if it is not None:
-            while kept and kept[-1].get("iteration") is not None and kept[-1]["iteration"] >= it:
-                kept.pop()
-        kept.append(r)
-    return kept
+    """``standup.eval.training_log.read_metrics``, its errors as this tool's exit message."""
+    try:
+        return training_log.read_metrics(path, raw=raw)
+    except training_log.TrainingLogError as e:
+        raise SystemExit(f"run_summary: {e}") from None
 
 
 def segments(rows: list[dict]) -> list[dict]:

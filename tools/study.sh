@@ -64,6 +64,9 @@
 #   fast_ssc_8k  fast_ssc at 8192 worlds x 12 steps a rollout (every stage): the same samples an iteration, the same
 #             minibatches and iterations, so the same PPO updates, with twice the worlds stepped at once; not
 #             WORLDS=8192, which halves the iterations
+#   fast_ssc_8k_sf  fast_ssc_8k with the sync-free PPO update and TF32 matmuls for actor and critic
+#             (agent.sync_free_update=true agent.matmul_precision=high, every stage): the update's two levers of the
+#             README's "Throughput", in a training
 #   roll      the second shipped motion (motions/roll_standup.csv: roll onto the front, hands and knees, rise), the
 #             paper's protocol like default; the issue asks for it trained the same way and shipped if it stands
 # WORLDS=N (the tasks' num_envs: 4096) trains every stage at N worlds with the same samples and the same
@@ -98,7 +101,7 @@ PY
 ) || exit 2
   SCALE_EVERY=${SCALE_EVERY//,/ }; TAG="_w$WORLDS"
 fi
-KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust robust_staged robust_push robust_push_wide robust_hist robust_hist_only robust_ent fast_rsi fast_ssc fast_rev fast_ssc_8k"  # the cells below
+KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust robust_staged robust_push robust_push_wide robust_hist robust_hist_only robust_ent fast_rsi fast_ssc fast_rev fast_ssc_8k fast_ssc_8k_sf"  # the cells below
 cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args>|<every-stage args>"
   case $1 in
     default)  echo "default|complete|||" ;;
@@ -127,6 +130,7 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args
     fast_ssc) echo "default|complete|$FAST start=curriculum|$FAST_S|" ;;
     fast_rev) echo "default|complete|$FAST start=reverse|$FAST_S|" ;;
     fast_ssc_8k) echo "default|complete|$FAST start=curriculum|$FAST_S|agent.num_envs=8192 agent.num_steps_per_env=12" ;;
+    fast_ssc_8k_sf) echo "default|complete|$FAST start=curriculum|$FAST_S|agent.num_envs=8192 agent.num_steps_per_env=12 agent.sync_free_update=true agent.matmul_precision=high" ;;
     *) echo "[study] unknown cell '$1' (known: $KNOWN)" >&2
        return 2 ;;
   esac

@@ -20,10 +20,11 @@ from standup.eval import metrics as M  # noqa: E402
 from standup.eval.record import Rollout, uprightness_from_quat  # noqa: E402
 
 
-def _save(fig, path) -> Path:
+def save_figure(fig, path, dpi: int = 120) -> Path:
+    """Write ``fig`` to ``path`` (its folder made) and close it."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
 
@@ -71,7 +72,7 @@ def plot_height_uprightness(r: Rollout, path, world: int = 0) -> Path:
     a2.legend(loc="lower right", fontsize=8)
     a2.grid(alpha=0.3)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_contacts(r: Rollout, path, world: int = 0) -> Path:
@@ -96,7 +97,7 @@ def plot_contacts(r: Rollout, path, world: int = 0) -> Path:
     for a in (a1, a2):
         _mark_events(a, r, world)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_tracking_error(r: Rollout, path, world: int = 0) -> Path:
@@ -122,7 +123,7 @@ def plot_tracking_error(r: Rollout, path, world: int = 0) -> Path:
     a2.set_title("per joint, over the rollout", fontsize=10)
     a2.grid(alpha=0.3, axis="y")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_distribution(r: Rollout, path, criteria: M.SuccessCriteria = M.SuccessCriteria()) -> Path:
@@ -148,7 +149,7 @@ def plot_distribution(r: Rollout, path, criteria: M.SuccessCriteria = M.SuccessC
     fig.suptitle(_title(r, f"Final state over {n} worlds: success {k}/{n} = {k / n:.1%} (95 % CI {lo:.1%}–{hi:.1%})"),
                  fontsize=10)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_all(r: Rollout, out_dir, world: int = 0) -> list[Path]:

@@ -28,6 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
+from standup.jobs.partial import load_partial, save_partial
+
+GRID_KEYS = ("run", "results")  # the partial grid file's keys: its settings, the cells done
 TIMECONSTS = (0.02, 0.05, 0.1, 0.15, 0.2)
 FRICTIONS = (0.4, 0.7, 1.0)
 SIM2SIM_TIMECONSTS = (0.02, 0.1, 0.2)  # the hard preset, the soft one, twice as soft
@@ -206,20 +209,8 @@ def grid_run_settings(policies: dict[str, str], num_envs: int, steps, push_phase
 
 def load_progress(path, run: dict) -> dict:
     """The cells done so far by a grid run with the same ``run`` settings ({} if ``path`` does not exist)."""
-    path = Path(path)
-    if not path.is_file():
-        return {}
-    try:
-        data = json.loads(path.read_text())
-        saved, results = data["run"], data["results"]
-    except (json.JSONDecodeError, KeyError, TypeError) as e:
-        raise ValueError(f"{path}: not a partial grid of tools/robustness.py ({e}); delete it or give another --out") from None
-    if saved != run:
-        diff = sorted(k for k in set(saved) | set(run) if saved.get(k) != run.get(k))
-        raise ValueError(f"{path} holds a grid run with other settings ({', '.join(diff)}: "
-                         f"{ {k: saved.get(k) for k in diff} } there, { {k: run.get(k) for k in diff} } now); "
-                         "delete it to start again or give another --out")
-    return {lab: cells for lab, cells in results.items() if lab in run["policies"]}
+    results = load_partial(path, run, "a partial grid of tools/robustness.py", keys=GRID_KEYS)
+    return {} if results is None else {lab: cells for lab, cells in results.items() if lab in run["policies"]}
 
 
 def progress_within(path, results: dict) -> bool:
@@ -229,12 +220,8 @@ def progress_within(path, results: dict) -> bool:
 
 
 def save_progress(path, run: dict, results: dict) -> None:
-    """Write the cells done so far (to a temporary file first, so that a kill mid-write leaves the old one)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps({"run": run, "results": results}, indent=1))
-    tmp.replace(path)
+    """Write the cells done so far (``standup.jobs.partial``: a kill mid-write leaves the old file)."""
+    save_partial(path, run, results, keys=GRID_KEYS)
 
 
 def softness_floor(base, timeconst: float, friction: float = NOMINAL["friction"]):

@@ -14,6 +14,7 @@ from standup.checkpoint import (config_beside, latest_checkpoint, latest_readabl
 from standup.config import TaskCfg
 from standup.motion import provenance
 from standup.paths import POLICIES
+from standup.profiling import process_age
 from standup.run_dir import RUN_CONFIG, choose_log_dir
 from standup.jobs.training import StandUpRunner, dist_info, rsl_rl_cfg
 from standup.validate import validate
@@ -149,6 +150,14 @@ def resumed_config(cfg: DictConfig, run_dir: Path, overrides: list[str]) -> Dict
     return merged
 
 
+def started(what: str) -> None:
+    """Print how long after the process's start ``what`` happened (imports, CUDA and Warp set-up before the env is
+    built; the first iteration's kernel loading and graph capture are in its own time)."""
+    age = process_age()
+    if age is not None:
+        print(f"[standup] {what} {age:.1f} s after the process started", flush=True)
+
+
 def run(cfg: DictConfig) -> Path:
     """Train from a composed config (tools/train.py) or one built with OmegaConf (a notebook: no Hydra)."""
     from standup.envs.standup_env import StandUpEnv
@@ -184,6 +193,7 @@ def run(cfg: DictConfig) -> Path:
           f"motion={env.motion.source} ({env.num_frames} frames, {env.motion.duration:.2f} s) "
           f"episode={env.max_episode_length} steps of {env.dt * 1000:.0f} ms", flush=True)
     print(env.observation_manager.describe(), flush=True)
+    started("env built")
 
     train_cfg = rsl_rl_cfg(agent, logger=cfg.get("logger", "tensorboard"),
                            wandb_project=cfg.get("wandb_project", "standup"), run_name=task.task_name,
@@ -207,6 +217,7 @@ def run(cfg: DictConfig) -> Path:
                 print(f"[standup] warning: {init} was trained with another observation: {d}", flush=True)
             for d in provenance.check(load_checkpoint(init), env.motion) or []:
                 print(f"[standup] warning: {init} was trained on another reference: {d}", flush=True)
+    started("runner ready")
     remaining = agent.max_iterations - runner.current_learning_iteration
     t0 = time.time()
     if remaining > 0:
@@ -215,6 +226,7 @@ def run(cfg: DictConfig) -> Path:
     steps = max(remaining, 0) * agent.num_steps_per_env * env.num_envs
     print(f"[standup] rank {rank}/{world}: trained {remaining} iterations, {steps} policy steps in {dt:.1f} s "
           f"({steps / max(dt, 1e-9):.0f} steps/s) -> {log_dir}", flush=True)
+    started("trained")
     if world > 1:
         checksum = sum(float(p.detach().double().sum()) for p in runner.alg.get_policy().parameters())
         print(f"[standup] rank {rank}/{world}: actor parameter checksum {checksum:.12e}", flush=True)

@@ -13,6 +13,8 @@ from rsl_rl.utils.logger import Logger
 from standup.checkpoint import CKPT_RE, atomic_save, latest_checkpoint, load_checkpoint  # noqa: F401 (re-exported)
 from standup.checkpoint import widen_actor_history
 from standup.config import AgentCfg
+from standup.eval.training_log import PROCESS_AGE, PROCESS_ITERATION
+from standup.profiling import process_age
 
 
 def obs_groups(env_groups) -> dict[str, list[str]]:
@@ -200,6 +202,8 @@ class EpisodeLogger(Logger):
     lengths to the host (3 host syncs per policy step); here each step's running sums and done mask are
     stacked on the device and the finished ones go to the host once, when the iteration is logged. The
     reward and length buffers hold the same values in the same order. RND runs keep rsl_rl's path.
+    Each logged iteration also gets the process's age and its count of logged iterations (``PROCESS_AGE``,
+    ``PROCESS_ITERATION``), from which ``standup.eval.training_log.process_seconds`` gives the run's wall-clock.
     """
 
     def process_env_step(self, rewards, dones, extras, intrinsic_rewards=None) -> None:
@@ -230,6 +234,12 @@ class EpisodeLogger(Logger):
     def log(self, *args, **kwargs) -> None:
         self.flush_episodes()
         super().log(*args, **kwargs)
+        it = kwargs["it"] if "it" in kwargs else args[0]
+        age = process_age()
+        if self.writer is not None and age is not None:  # the wall-clock of the run, start-up and resumes included
+            self._process_iterations = getattr(self, "_process_iterations", 0) + 1  # (standup.eval.training_log)
+            self.writer.add_scalar(PROCESS_AGE, age, it)
+            self.writer.add_scalar(PROCESS_ITERATION, self._process_iterations, it)
 
 
 class StandUpRunner(OnPolicyRunner):

@@ -97,23 +97,19 @@ def _lowest_local_point(model: mujoco.MjModel, data: mujoco.MjData, g: int) -> n
     raise ValueError(f"geom {g} has type {int(gt)}; the slide check handles sphere, capsule, box only")
 
 
-def floor_slide(motion: Motion, model: mujoco.MjModel, touch: float = 0.01) -> dict:
-    """How far the reference drags the body over the floor: for every collision geom within ``touch`` [m]
-    of the floor in two consecutive frames, the horizontal displacement of its material point nearest the
-    floor (the point friction acts on; a body rolling without slipping moves it by ~0). A tracking policy
-    cannot follow a reference that slides a loaded limb far: friction resists it (the paper's floor: 1.0).
-
-    Returns ``touch``; per body (any geom of it touching) the summed slide [m] and the largest slide speed
-    [m/s] with its time [s]; and the worst body's values (``max_body``, ``max_slide_m``, ``max_speed``,
-    ``max_speed_t``)."""
+def slide_vectors(model: mujoco.MjModel, qpos: np.ndarray, touch: float = 0.01
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(geoms (G,), slide (T-1, G, 2) [m], touching (T-1, G)): for each frame step and robot collision geom, the
+    horizontal displacement of its material point nearest the floor (the point of frame t carried to frame t+1),
+    and whether the geom is within ``touch`` [m] of the floor in both frames."""
     geoms = robot_collision_geoms(model)
     data = mujoco.MjData(model)
-    T = motion.num_frames
+    T = len(qpos)
     world = np.empty((T, len(geoms), 3))  # lowest material point at frame t (world)
     carried = np.empty((T, len(geoms), 3))  # the same material point of frame t-1, carried to frame t
     clear = np.empty((T, len(geoms)))
     local = None
-    for t, q in enumerate(motion.qpos):
+    for t, q in enumerate(qpos):
         data.qpos[:] = q
         mujoco.mj_kinematics(model, data)
         if local is not None:
@@ -123,8 +119,20 @@ def floor_slide(motion: Motion, model: mujoco.MjModel, touch: float = 0.01) -> d
         for k, g in enumerate(geoms):
             world[t, k] = data.geom_xpos[g] + data.geom_xmat[g].reshape(3, 3) @ local[k]
         clear[t] = geom_lowest_z(model, data, geoms)
-    step = np.linalg.norm(carried[1:, :, :2] - world[:-1, :, :2], axis=2)  # (T-1, G)
-    step = np.where((clear[:-1] < touch) & (clear[1:] < touch), step, 0.0)
+    return geoms, carried[1:, :, :2] - world[:-1, :, :2], (clear[:-1] < touch) & (clear[1:] < touch)
+
+
+def floor_slide(motion: Motion, model: mujoco.MjModel, touch: float = 0.01) -> dict:
+    """How far the reference drags the body over the floor: for every collision geom within ``touch`` [m]
+    of the floor in two consecutive frames, the horizontal displacement of its material point nearest the
+    floor (the point friction acts on; a body rolling without slipping moves it by ~0). A tracking policy
+    cannot follow a reference that slides a loaded limb far: friction resists it (the paper's floor: 1.0).
+
+    Returns ``touch``; per body (any geom of it touching) the summed slide [m] and the largest slide speed
+    [m/s] with its time [s]; and the worst body's values (``max_body``, ``max_slide_m``, ``max_speed``,
+    ``max_speed_t``)."""
+    geoms, vec, touching = slide_vectors(model, motion.qpos, touch)
+    step = np.where(touching, np.linalg.norm(vec, axis=2), 0.0)  # (T-1, G)
     bodies = {}
     for k, g in enumerate(geoms):
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(model.geom_bodyid[g]))

@@ -26,6 +26,9 @@ y = its left, z = up; ``heading_deg`` is the world yaw of H's x axis.
 4. Hands on the floor (key-pose option ``hands``: slide, hold, release; ``standup.motion.authoring.hands``):
    in the segment ending at such a pose the body is placed by everything but the arms, and the arms put
    the hands on floor spots instead of following their interpolated angles.
+5. Rolling without slipping (key-pose option ``no_slip: true``; ``standup.motion.authoring.no_slip``): in the
+   segment ending at such a pose the root moves over the floor so that the touching geoms do not slide on
+   average, and every later frame moves with it.
 """
 
 from __future__ import annotations
@@ -37,7 +40,7 @@ import numpy as np
 import yaml
 
 from standup.motion.bones import default_model, write_bones_csv
-from standup.motion.authoring import hands
+from standup.motion.authoring import hands, no_slip
 from standup.motion.authoring.keyposes import LEGS, Ctx, blend_targets, joint_var_index, leg_ik, smootherstep, solve_keyposes
 from standup.motion.kinematics import slerp
 
@@ -193,10 +196,15 @@ def synthesize(cfg: dict, model: mujoco.MjModel | None = None) -> tuple[np.ndarr
         elif sb.get("hands") == "release" and 0.0 < s < 1.0:  # the arms leave the held spots smoothly
             q = hands.release(ctx, held, q, sb, u)
         qpos[i] = seed = q
+    steps = no_slip.no_slip_steps([s for s, _, _ in keys], times, t)
+    shift = np.zeros(2)
+    if steps.any():  # the root travels as a rolling body does (after the frames: a horizontal shift changes no contact)
+        qpos, path = no_slip.roll_without_slipping(model, qpos, steps)
+        shift = path[-1]
     info = {"fps": fps, "key_times": dict(zip([s["name"] for s, _, _ in keys], times.tolist())),
             "key_qpos": {s["name"]: q.copy() for s, q, _ in keys},
             "planted_from": float(times[next(i for i, (_, _, p) in enumerate(keys) if p)]),
-            "com_ahead": plan.com_ahead, "hand_error": hand_err}
+            "com_ahead": plan.com_ahead, "hand_error": hand_err, "no_slip_shift": shift.tolist()}
     return finish(ctx, qpos, fps), info
 
 
