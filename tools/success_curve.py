@@ -16,7 +16,6 @@ after a kill continues; <out>/success_curve.md and .png are written at the end.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -54,6 +53,7 @@ def main(argv=None) -> int:
         p.error(f"not a {'file' if a.from_json else 'folder'}: {', '.join(missing)}")
 
     from standup.jobs import success_curve as C
+    from standup.jobs.partial import write_json_atomic
 
     try:
         if a.from_json:
@@ -65,11 +65,11 @@ def main(argv=None) -> int:
         raise SystemExit(f"success_curve: {e}") from None
     a.out.mkdir(parents=True, exist_ok=True)
     if not a.from_json:
-        (a.out / "success_curve.json").write_text(json.dumps(result, indent=1))
+        write_json_atomic(a.out / C.RESULT, result)  # the finished curve replaces its partial file (same keys)
     table = C.markdown_table(result)
     (a.out / "success_curve.md").write_text(table + "\n")
     print(table)
-    written = ([] if a.from_json else [a.out / "success_curve.json"]) + [a.out / "success_curve.md"]
+    written = ([] if a.from_json else [a.out / C.RESULT]) + [a.out / "success_curve.md"]
     try:
         written.append(C.plot(result, a.out / "success_curve.png"))
     except ImportError as e:  # matplotlib missing on a bare GPU image: the table and json still count

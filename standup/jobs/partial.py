@@ -29,8 +29,13 @@ def load_partial(path, settings: dict, what: str, keys: tuple[str, str] = ("sett
 
 
 def save_partial(path, settings: dict, results, keys: tuple[str, str] = ("settings", "results")) -> None:
+    write_json_atomic(path, {keys[0]: settings, keys[1]: results})
+
+
+def write_json_atomic(path, data: dict) -> None:
+    """``data`` as JSON at ``path``, through a temporary file: a kill mid-write leaves the old file whole."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps({keys[0]: settings, keys[1]: results}, indent=1))
+    tmp.write_text(json.dumps(data, indent=1))
     tmp.replace(path)

@@ -84,7 +84,7 @@ def pipeline_timelines(stages: list[Path]) -> dict[Path, dict[int, dict]]:
         except L.TrainingLogError as e:
             raise FileNotFoundError(f"{stage}: no training log to time the checkpoints by ({e})") from None
         kept = L.drop_redone(raw)
-        wall, loop, n = L.process_seconds(raw), L.loop_seconds(kept), samples_per_iteration(stage)
+        wall, loop, n = L.process_seconds(raw), L.loop_seconds(raw), samples_per_iteration(stage)
         start = ends.get(stage.parent, {"wall_s": 0.0, "loop_s": 0.0, "samples": 0})
         t, count = {}, 0
         for r in kept:
