@@ -20,6 +20,9 @@ logger: tensorboard      # tensorboard | wandb (offline works: WANDB_MODE=offlin
 wandb_project: standup
 resume: null             # a run folder: continue from its last (readable) checkpoint
 checkpoint_dir: null     # where checkpoints go (default: a new logs/<task>/<time>_seed<seed>_<random>); not another run's
+then: null               # a next stage in the same process, from this one's last checkpoint: then=g1_soft, or its
+                         # overrides quoted: then='task=g1_soft agent.max_iterations=100 checkpoint_dir=logs/soft'
+                         # (motion, seed, device, logger, wandb_project carry over unless named; standup/jobs/train.py)
 
 hydra:
   output_subdir: null    # no .hydra/: the run's resolved config.yaml is its record (and resume= keeps the first one)

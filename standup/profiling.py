@@ -38,16 +38,34 @@ SYNC_METHODS = ("item", "tolist", "cpu", "numpy", "nonzero", "__bool__", "__floa
                 "__format__")
 
 
+_clock_restarted: float | None = None  # CLOCK_BOOTTIME of the last restart_process_clock(), None: never
+
+
 def process_age() -> float | None:
     """Seconds since this process started (the kernel's start time in ``/proc/self/stat``, so the interpreter's
-    start and every import count), or None where there is no ``/proc`` (not Linux)."""
+    start and every import count), or since :func:`restart_process_clock` where that was called; None where there
+    is no ``/proc`` (not Linux)."""
     try:
+        now = time.clock_gettime(time.CLOCK_BOOTTIME)
+        if _clock_restarted is not None:
+            return now - _clock_restarted
         with open("/proc/self/stat") as f:
             fields = f.read().rsplit(")", 1)[1].split()  # after "pid (comm)"; comm may hold spaces
         started = int(fields[19]) / os.sysconf("SC_CLK_TCK")  # field 22 of stat(5): starttime, ticks since boot
-        return time.clock_gettime(time.CLOCK_BOOTTIME) - started
+        return now - started
     except (OSError, ValueError, IndexError, AttributeError):
         return None
+
+
+def restart_process_clock() -> None:
+    """From now on :func:`process_age` counts from this moment: a second training stage run in the same process
+    (``tools/train.py then=``) is timed from the end of the first, so the two stages' clocks add up to the
+    process's wall-clock, as two processes' would."""
+    global _clock_restarted
+    try:
+        _clock_restarted = time.clock_gettime(time.CLOCK_BOOTTIME)
+    except AttributeError:  # no CLOCK_BOOTTIME (not Linux): process_age is None there anyway
+        pass
 
 
 class Profiler:

@@ -191,3 +191,39 @@ def test_auto_init_is_the_shipped_hard_stage_with_the_tasks_actor_observation():
     assert any(d.startswith("policy.terms") for d in observation_differences(soft, robust))  # the paper's actor
     with pytest.raises(ValueError, match="g1_hard_proprio_default.pt"):
         resolve_init_checkpoint("auto", "/data/clip.csv", "g1_robust")
+
+
+def test_next_stage_overrides_take_a_task_or_quoted_overrides_and_carry_the_demonstration(tmp_path):
+    from standup.jobs.train import compose_next_stage, next_stage_overrides
+
+    first = compose("config", overrides=["task=g1_hard", "seed=3", "motion=roll", "agent.max_iterations=360",
+                                         "then=g1_soft"])
+    assert next_stage_overrides(first, tmp_path) == [
+        "motion=roll", "seed=3", "device=auto", "logger=tensorboard", "wandb_project=standup",
+        f"init_checkpoint={tmp_path}", "task=g1_soft"]
+    nxt, _ = compose_next_stage(first, tmp_path)
+    task = to_task(nxt)  # the soft task's own iterations, not the first stage's 360
+    assert (task.task_name, task.env.motion, nxt.seed, task.agent.max_iterations) == ("g1_soft", "roll", 3, 100)
+    assert task.init_checkpoint == str(tmp_path) and task.env.floor.name == "soft"
+
+    first.then = "task=g1_soft seed=7 agent.max_iterations=40 'checkpoint_dir=a b'"  # named here: not carried over
+    out = next_stage_overrides(first, None)
+    assert out[-4:] == ["task=g1_soft", "seed=7", "agent.max_iterations=40", "checkpoint_dir=a b"]
+    assert "seed=3" not in out and not any(o.startswith("init_checkpoint=") for o in out)
+    assert to_task(compose_next_stage(first, None)[0]).agent.max_iterations == 40
+
+
+@pytest.mark.parametrize("then, error", [
+    ("agent.max_iterations=40", "name the next stage's task"),
+    ("task=g1_soft resume=logs/x", "resume= has no place"),
+    ("task=g1_soft then=g1_hard", "then= has no place"),
+    ("task=g1_soft 100", "are not overrides"),
+    ("  ", "expected a task name"),
+])
+def test_next_stage_overrides_name_what_is_wrong(then, error):
+    from standup.jobs.train import next_stage_overrides
+
+    cfg = compose("config", overrides=["task=g1_hard"])
+    cfg.then = then
+    with pytest.raises(ValueError, match=error):
+        next_stage_overrides(cfg, None)

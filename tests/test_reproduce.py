@@ -6,6 +6,7 @@ and evaluate nothing twice. A DEADLINE too short for any work exits 75 (re-run t
 starts nothing."""
 
 import os
+import re
 import subprocess
 from pathlib import Path
 
@@ -40,6 +41,10 @@ def test_runs_warm_started_then_a_second_call_skips_everything(tmp_path):
     rc, log = reproduce(out)
     assert rc == 0, log[-4000:]
     assert "initialised from policies/g1_hard_default.pt" in log  # INIT reached the hard stage
+    # the soft stage followed the hard one in its process (train.py then=), then was found finished
+    assert log.count("next stage (then=)") == 1 and f"{out}/g1_soft: finished, skipped" in log
+    assert f"initialised from {out}/g1_hard" in log
+    assert not re.search(re.escape(f"{out}/g1_soft: ") + r"\d+ s wall-clock", log)  # no command of its own
     first = checkpoints(out)
     assert {"g1_hard/model_1.pt", "g1_soft/model_1.pt"} <= set(first), first
     assert not (out / "track_hard").exists()  # STAGES=complete: no ablation
@@ -61,8 +66,10 @@ def test_runs_warm_started_then_a_second_call_skips_everything(tmp_path):
 
 def test_init_warm_starts_the_complete_reward_only_never_the_ablation(tmp_path):
     out = tmp_path / "rep"
-    rc, log = reproduce(out, STAGES="ablation")
+    rc, log = reproduce(out, STAGES="ablation", ONE_PROCESS="0")
     assert rc == 0, log[-4000:]
+    assert "next stage (then=)" not in log  # ONE_PROCESS=0: the soft stage in a process of its own
+    assert re.search(re.escape(f"{out}/track_soft: ") + r"\d+ s wall-clock", log)
     assert "the ablation starts from scratch" in log
     assert "initialised from policies/g1_hard_default.pt" not in log  # warm-started, it would not be an ablation
     assert {"track_hard/model_1.pt", "track_soft/model_1.pt"} <= set(checkpoints(out))

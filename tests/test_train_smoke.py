@@ -106,3 +106,35 @@ def test_soft_finetune_from_the_shipped_policy(tmp_path):
     # started from the shipped normaliser (millions of samples), then updated by 4 x 6 more
     assert float(tuned["obs_normalizer.count"]) == pytest.approx(float(shipped["obs_normalizer.count"]) + 24)
     assert not torch.equal(tuned["mlp.0.weight"], shipped["mlp.0.weight"])  # and trained one iteration
+
+
+def test_then_trains_the_next_stage_in_the_same_process_from_the_first_ones_end(tmp_path):
+    hard, soft = tmp_path / "hard", tmp_path / "soft"
+    t0 = time.time()
+    out = train(*COMMON, "agent.max_iterations=2", "seed=5", f"checkpoint_dir={hard}",
+                f"then='task=g1_soft agent.num_envs=4 agent.num_steps_per_env=6 agent.max_iterations=2 "
+                f"checkpoint_dir={soft}'")
+    wall = time.time() - t0
+    assert out.count("MuJoCo Warp on cpu") == 2 and "initialised from" in out and "floor=soft" in out
+    assert "env built" in out and "after the stage before it ended" in out
+    from omegaconf import OmegaConf
+
+    cfg = OmegaConf.load(soft / "config.yaml")  # the first stage's seed carried over; its last checkpoint the start
+    assert (cfg.task_name, cfg.seed, cfg.init_checkpoint, cfg.then) == ("g1_soft", 5, str(hard), None)
+    a = torch.load(hard / "model_1.pt", weights_only=False)["actor_state_dict"]
+    b = torch.load(soft / "model_0.pt", weights_only=False)["actor_state_dict"]
+    assert float(b["obs_normalizer.count"]) == pytest.approx(float(a["obs_normalizer.count"]) + 24)
+    # the next stage's clock starts where the first one ended: the two add up to no more than the command's time
+    rows = {d: [json.loads(line) for line in (d / "metrics.jsonl").read_text().splitlines()] for d in (hard, soft)}
+    assert [r["Perf/process_iteration"] for r in rows[soft]] == [1, 2]
+    assert 0.0 < rows[soft][0]["Perf/process_age"] < rows[soft][1]["Perf/process_age"]
+    assert rows[hard][-1]["Perf/process_age"] + rows[soft][-1]["Perf/process_age"] < wall
+
+
+def test_then_with_a_bad_next_stage_fails_before_the_first_trains(tmp_path):
+    hard = tmp_path / "hard"
+    p = subprocess.run([sys.executable, str(ROOT / "tools" / "train.py"), *COMMON, "agent.max_iterations=1",
+                        f"checkpoint_dir={hard}", "then='task=g1_soft env.rewards.no_such_term.weight=1'"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert p.returncode != 0 and "no_such_term" in p.stdout + p.stderr
+    assert not list(hard.glob("model_*.pt"))

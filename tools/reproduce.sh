@@ -29,6 +29,9 @@
 #                                        exits 75 with what is left to do; re-run to continue (time-limited jobs)
 #   RESULTS=<folder>                     where runs, evaluations and table.md go (default logs/reproduce/<motion name>;
 #                                        not OUT, which batch systems often export for their own output folder)
+#   ONE_PROCESS=0                        train a pair's two stages in two processes; by default (1) the second one
+#                                        follows the first in its process (train.py then=), saving a process start,
+#                                        where it has not started yet and its overrides hold no quotes
 # A CPU smoke run:
 #   TRAIN_ARGS="device=cpu agent.num_envs=2 agent.max_iterations=1" PLAY_ARGS="device=cpu video=false" STAT_WORLDS=2 bash tools/reproduce.sh
 set -euo pipefail
@@ -67,13 +70,27 @@ run() {  # run <what> <command...>: within the time budget; a timeout exits 75 (
   return $rc
 }
 source tools/stage_state.sh  # last_iteration, stage_finished
+unstarted() {  # unstarted <dir>: no checkpoint yet; a config.yaml of a run killed before its first is moved aside
+  [ -z "$(last_iteration "$1")" ] || return 1
+  # start again (train.py refuses a folder holding another run's config)
+  if [ -f "$1/config.yaml" ]; then mv "$1/config.yaml" "$1/config.unfinished.yaml"; fi
+}
+NEXT=""  # set by then_next: the then= override the next train() passes on
 train() {  # train <dir> <args...>: start, resume if the folder holds checkpoints, skip if finished
-  local dir=$1; shift
+  local dir=$1 next=$NEXT; shift
+  NEXT=""
   if stage_finished "$dir"; then echo "[reproduce] $dir: finished, skipped"; return; fi
-  if [ -n "$(last_iteration "$dir")" ]; then run "$dir" python tools/train.py resume="$dir" ${TRAIN_ARGS:-}; return; fi
-  # killed before its first checkpoint: start again (train.py refuses a folder holding another run's config)
-  if [ -f "$dir/config.yaml" ]; then mv "$dir/config.yaml" "$dir/config.unfinished.yaml"; fi
-  run "$dir" python tools/train.py checkpoint_dir="$dir" "$@" ${TRAIN_ARGS:-}
+  if ! unstarted "$dir"; then run "$dir" python tools/train.py resume="$dir" ${TRAIN_ARGS:-} ${next:+"$next"}; return; fi
+  run "$dir" python tools/train.py checkpoint_dir="$dir" "$@" ${TRAIN_ARGS:-} ${next:+"$next"}
+}
+then_next() {  # then_next <second dir> <its overrides...>: the next train() trains this stage after its own, in its
+  # process (train.py then=; the motion, seed and init checkpoint carry over), unless ONE_PROCESS=0, the stage has
+  # started, or its overrides or folder hold a quote or its folder a space (then= is one quoted string): then its own train()
+  local dir=$1; shift
+  local words="$* checkpoint_dir=$dir ${TRAIN_ARGS:-}"
+  if [ "${ONE_PROCESS:-1}" = 1 ] && unstarted "$dir" && [[ "$words" != *[\'\"]* && "$dir" != *" "* ]]; then
+    NEXT="then='${words% }'"
+  fi
 }
 play() {  # play <out> <args...>: evaluate once (skipped if its metrics.json exists)
   local out=$1; shift
@@ -81,6 +98,7 @@ play() {  # play <out> <args...>: evaluate once (skipped if its metrics.json exi
   run "$out" python tools/play.py out="$out" "$@" ${PLAY_ARGS:-}
 }
 pair() {  # pair <prefix> <hard task> <soft task> [<init checkpoint>]: the two training stages of one reward
+  then_next "$RESULTS/${1}_soft" task="$3" ${SOFT_ARGS:-}
   train "$RESULTS/${1}_hard" task="$2" motion="$MOTION" ${4:+init_checkpoint="$4"} ${HARD_ARGS:-}
   train "$RESULTS/${1}_soft" task="$3" motion="$MOTION" init_checkpoint="$RESULTS/${1}_hard" ${SOFT_ARGS:-}
 }
@@ -92,6 +110,7 @@ for s in $STAGES; do
     robust)   # from scratch: the task's own default is the fine-tune of robust_staged (800 iterations)
               train "$RESULTS/robust" task=g1_robust init_checkpoint=null agent.max_iterations=2000 motion="$MOTION" ${HARD_ARGS:-} ;;
     robust_staged)
+              then_next "$RESULTS/robust" task=g1_robust ${SOFT_ARGS:-}
               train "$RESULTS/proprio_hard" task=g1_hard obs=proprio motion="$MOTION" ${HARD_ARGS:-}
               train "$RESULTS/robust" task=g1_robust motion="$MOTION" init_checkpoint="$RESULTS/proprio_hard" ${SOFT_ARGS:-} ;;
   esac

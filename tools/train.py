@@ -4,6 +4,7 @@
   python tools/train.py task=g1_soft init_checkpoint=logs/g1_hard/<run>/model_399.pt
   python tools/train.py task=g1_hard motion=/path/to/bones_clip.csv agent.max_iterations=600
   python tools/train.py resume=logs/g1_hard/<run>             # continue a killed run
+  python tools/train.py task=g1_hard then=g1_soft             # both stages in one process
   python tools/train.py -m task=g1_hard,ablation_track_only seed=1,2,3
 """
 

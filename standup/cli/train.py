@@ -4,6 +4,7 @@
   standup-train task=g1_soft init_checkpoint=logs/g1_hard/<run>/model_399.pt
   standup-train task=g1_hard motion=/path/to/bones_clip.csv agent.max_iterations=600
   standup-train resume=logs/g1_hard/<run>             # continue a killed run
+  standup-train task=g1_hard then=g1_soft             # both stages in one process (the soft one from the hard's end)
   standup-train -m task=g1_hard,ablation_track_only seed=1,2,3
 (``python tools/train.py ...`` is the same command.)
 """
@@ -18,9 +19,9 @@ from standup.paths import CONF
 
 @hydra.main(config_path=str(CONF), config_name="config", version_base="1.3")
 def _train(cfg: DictConfig) -> None:
-    from standup.jobs.train import run
+    from standup.jobs.train import run_stages
 
-    run(cfg)
+    run_stages(cfg)
 
 
 def main() -> None:

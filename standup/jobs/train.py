@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import gc
 import inspect
+import shlex
 import time
 from pathlib import Path
 
@@ -14,7 +16,7 @@ from standup.checkpoint import (config_beside, latest_checkpoint, latest_readabl
 from standup.config import TaskCfg
 from standup.motion import provenance
 from standup.paths import POLICIES
-from standup.profiling import process_age
+from standup.profiling import process_age, restart_process_clock
 from standup.run_dir import RUN_CONFIG, choose_log_dir
 from standup.jobs.training import StandUpRunner, dist_info, rsl_rl_cfg
 from standup.validate import validate
@@ -147,22 +149,26 @@ def resumed_config(cfg: DictConfig, run_dir: Path, overrides: list[str]) -> Dict
             raise ValueError(f"resume={run_dir} is a {base.task_name} run; drop {o!r} or start a new run")
     merged = OmegaConf.merge(base, OmegaConf.from_dotlist(extra))
     merged.resume = str(run_dir)
+    if not any(o.startswith("then=") for o in extra):  # a next stage belongs to the command that names it
+        merged.then = None
     return merged
 
 
-def started(what: str) -> None:
+def started(what: str, since: str = "the process started") -> None:
     """Print how long after the process's start ``what`` happened (imports, CUDA and Warp set-up before the env is
     built; the first iteration's kernel loading and graph capture are in its own time)."""
     age = process_age()
     if age is not None:
-        print(f"[standup] {what} {age:.1f} s after the process started", flush=True)
+        print(f"[standup] {what} {age:.1f} s after {since}", flush=True)
 
 
-def run(cfg: DictConfig) -> Path:
-    """Train from a composed config (tools/train.py) or one built with OmegaConf (a notebook: no Hydra)."""
+def run(cfg: DictConfig, context: tuple[list[str], str | None] | None = None,
+        since: str = "the process started") -> Path:
+    """Train from a composed config (tools/train.py) or one built with OmegaConf (a notebook: no Hydra).
+    ``context``: (command-line overrides, Hydra's run folder), by default Hydra's (:func:`hydra_context`)."""
     from standup.envs.standup_env import StandUpEnv
 
-    overrides, hydra_dir = hydra_context()
+    overrides, hydra_dir = hydra_context() if context is None else context
     if cfg.get("resume"):
         cfg = resumed_config(cfg, Path(cfg.resume), overrides)
     task = to_task(cfg)
@@ -193,7 +199,7 @@ def run(cfg: DictConfig) -> Path:
           f"motion={env.motion.source} ({env.num_frames} frames, {env.motion.duration:.2f} s) "
           f"episode={env.max_episode_length} steps of {env.dt * 1000:.0f} ms", flush=True)
     print(env.observation_manager.describe(), flush=True)
-    started("env built")
+    started("env built", since)
 
     train_cfg = rsl_rl_cfg(agent, logger=cfg.get("logger", "tensorboard"),
                            wandb_project=cfg.get("wandb_project", "standup"), run_name=task.task_name,
@@ -217,7 +223,7 @@ def run(cfg: DictConfig) -> Path:
                 print(f"[standup] warning: {init} was trained with another observation: {d}", flush=True)
             for d in provenance.check(load_checkpoint(init), env.motion) or []:
                 print(f"[standup] warning: {init} was trained on another reference: {d}", flush=True)
-    started("runner ready")
+    started("runner ready", since)
     remaining = agent.max_iterations - runner.current_learning_iteration
     t0 = time.time()
     if remaining > 0:
@@ -226,10 +232,73 @@ def run(cfg: DictConfig) -> Path:
     steps = max(remaining, 0) * agent.num_steps_per_env * env.num_envs
     print(f"[standup] rank {rank}/{world}: trained {remaining} iterations, {steps} policy steps in {dt:.1f} s "
           f"({steps / max(dt, 1e-9):.0f} steps/s) -> {log_dir}", flush=True)
-    started("trained")
+    started("trained", since)
     if world > 1:
         checksum = sum(float(p.detach().double().sum()) for p in runner.alg.get_policy().parameters())
         print(f"[standup] rank {rank}/{world}: actor parameter checksum {checksum:.12e}", flush=True)
         torch.distributed.barrier()
         torch.distributed.destroy_process_group()
     return log_dir
+
+
+# What a next stage (then=) takes from the stage before it unless it names them itself: the demonstration, the seed and
+# where and how it runs. Everything else (iterations, worlds, start states, ...) is the next task's own or its overrides.
+INHERITED = ("motion", "seed", "device", "logger", "wandb_project")
+
+
+def next_stage_overrides(cfg: DictConfig, first_dir: Path | None) -> list[str]:
+    """The overrides of the stage ``cfg.then`` names: a task name (``then=g1_soft``) or a quoted string of
+    overrides (``then='task=g1_soft agent.max_iterations=100 checkpoint_dir=logs/soft'``), plus the
+    :data:`INHERITED` values of ``cfg`` and ``init_checkpoint=<first_dir>`` (the first stage's folder: its last
+    checkpoint) where it names none of them; None ``first_dir``: the init checkpoint is left out (a check of the
+    rest before the first stage trains)."""
+    then = cfg.get("then")
+    if not isinstance(then, str) or not then.strip():
+        raise ValueError(f"then={then!r}: expected a task name (then=g1_soft) or a quoted string of overrides "
+                         "(then='task=g1_soft agent.max_iterations=100')")
+    words = shlex.split(then)
+    if len(words) == 1 and "=" not in words[0]:
+        words = [f"task={words[0]}"]
+    bad = [w for w in words if "=" not in w]
+    if bad:
+        raise ValueError(f"then={then!r}: {bad} are not overrides (key=value)")
+    keys = {w.split("=", 1)[0].lstrip("+~") for w in words}
+    if "task" not in keys:
+        raise ValueError(f"then={then!r}: name the next stage's task (task=<name>)")
+    for k in ("resume", "then"):
+        if k in keys:
+            raise ValueError(f"then={then!r}: {k}= has no place in a next stage (it starts a new run)")
+    out = [f"{k}={cfg.get(k)}" for k in INHERITED if k not in keys and cfg.get(k) is not None]
+    if first_dir is not None and "init_checkpoint" not in keys:
+        out.append(f"init_checkpoint={first_dir}")
+    return out + words
+
+
+def compose_next_stage(cfg: DictConfig, first_dir: Path | None) -> tuple[DictConfig, list[str]]:
+    """The next stage's config, composed by Hydra as ``tools/train.py <its overrides>`` would, and the overrides."""
+    from hydra import compose
+
+    overrides = next_stage_overrides(cfg, first_dir)
+    return compose(config_name="config", overrides=overrides), overrides
+
+
+def run_stages(cfg: DictConfig) -> list[Path]:
+    """``run(cfg)``, then the stage ``then=`` names in the same process (tools/train.py task=g1_hard then=g1_soft):
+    it fine-tunes the first stage's last checkpoint without a second process's start-up (imports, CUDA set-up,
+    loading the compiled kernels). Its clock (``Perf/process_age``) starts where the first stage ended, so the two
+    stages' logs add up to the process's wall-clock as two processes' would. The next stage is checked before the
+    first trains (its task, overrides and config)."""
+    if not cfg.get("then"):
+        return [run(cfg)]
+    this = resumed_config(cfg, Path(cfg.resume), hydra_context()[0]) if cfg.get("resume") else cfg
+    nxt, _ = compose_next_stage(this, None)
+    validate(to_task(nxt))  # an error in the next stage's settings is named now, not after the first stage
+    first = run(cfg)
+    gc.collect()  # the first stage's env and runner: their GPU memory back before the next one is built
+    if torch.cuda.is_available():
+        torch.cuda.empty_cache()
+    nxt, overrides = compose_next_stage(this, first)
+    nxt.then = None
+    print(f"[standup] next stage (then=): {' '.join(overrides)}", flush=True)
+    restart_process_clock()
+    return [first, run(nxt, context=(overrides, None), since="the stage before it ended")]
