@@ -138,3 +138,11 @@ def test_then_with_a_bad_next_stage_fails_before_the_first_trains(tmp_path):
                        cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert p.returncode != 0 and "no_such_term" in p.stdout + p.stderr
     assert not list(hard.glob("model_*.pt"))
+    taken = tmp_path / "taken"  # a next stage's folder that holds another run: named before the first stage trains
+    taken.mkdir()
+    (taken / "config.yaml").write_text("task_name: g1_soft\n")
+    p = subprocess.run([sys.executable, str(ROOT / "tools" / "train.py"), *COMMON, "agent.max_iterations=1",
+                        f"checkpoint_dir={tmp_path / 'hard2'}", f"then='task=g1_soft checkpoint_dir={taken}'"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert p.returncode != 0 and "already holds a run" in p.stdout + p.stderr
+    assert not list((tmp_path / "hard2").glob("model_*.pt"))

@@ -1,7 +1,7 @@
 """The main job on a fresh clone, on the embedded default motion.
 
-With a CUDA GPU: train g1_hard, fine-tune g1_soft from it, then evaluate the soft policy
-(metrics, plots, snapshots, video) -- about the wall-clock the README states.
+With a CUDA GPU: train g1_hard, fine-tune g1_soft from it (in the same process: train.py then=), then
+evaluate the soft policy (metrics, plots, snapshots, video) -- about the wall-clock the README states.
 Without one: replay the shipped g1_soft policy on Warp's CPU device and write the same
 metrics, plots, snapshot strip and video (a few minutes, most of it one-time kernel compilation).
 
@@ -44,8 +44,11 @@ def main(argv=None):
     out = Path(a.out)
     if gpu:
         hard, soft = out / "g1_hard", out / "g1_soft"
-        sh("tools/train.py", *run_args(hard, "task=g1_hard"))
-        sh("tools/train.py", *run_args(soft, "task=g1_soft", f"init_checkpoint={hard}"))
+        if not any(soft.glob("model_*.pt")) and not set("'\" ") & set(str(soft)):  # both stages in one process
+            sh("tools/train.py", *run_args(hard, "task=g1_hard"), f"then='task=g1_soft checkpoint_dir={soft}'")
+        else:  # the soft stage has started (a quickstart cut short), or its folder cannot go in then='...'
+            sh("tools/train.py", *run_args(hard, "task=g1_hard"))
+            sh("tools/train.py", *run_args(soft, "task=g1_soft", f"init_checkpoint={hard}"))
         sh("tools/play.py", f"checkpoint={soft}", f"out={out / 'play_soft'}")
     else:
         from standup.jobs.play import DEFAULT_POLICY

@@ -17,7 +17,7 @@ from standup.config import TaskCfg
 from standup.motion import provenance
 from standup.paths import POLICIES
 from standup.profiling import process_age, restart_process_clock
-from standup.run_dir import RUN_CONFIG, choose_log_dir
+from standup.run_dir import RUN_CONFIG, check_free, choose_log_dir
 from standup.jobs.training import StandUpRunner, dist_info, rsl_rl_cfg
 from standup.validate import validate
 
@@ -287,12 +287,14 @@ def run_stages(cfg: DictConfig) -> list[Path]:
     it fine-tunes the first stage's last checkpoint without a second process's start-up (imports, CUDA set-up,
     loading the compiled kernels). Its clock (``Perf/process_age``) starts where the first stage ended, so the two
     stages' logs add up to the process's wall-clock as two processes' would. The next stage is checked before the
-    first trains (its task, overrides and config)."""
+    first trains (its task, overrides, config and folder)."""
     if not cfg.get("then"):
         return [run(cfg)]
     this = resumed_config(cfg, Path(cfg.resume), hydra_context()[0]) if cfg.get("resume") else cfg
     nxt, _ = compose_next_stage(this, None)
-    validate(to_task(nxt))  # an error in the next stage's settings is named now, not after the first stage
+    validate(to_task(nxt))  # an error in the next stage's settings or folder is named now, not after the first stage
+    if nxt.get("checkpoint_dir"):
+        check_free(Path(nxt.checkpoint_dir))
     first = run(cfg)
     gc.collect()  # the first stage's env and runner: their GPU memory back before the next one is built
     if torch.cuda.is_available():
