@@ -227,3 +227,11 @@ def test_next_stage_overrides_name_what_is_wrong(then, error):
     cfg.then = then
     with pytest.raises(ValueError, match=error):
         next_stage_overrides(cfg, None)
+
+
+def test_then_is_refused_under_torchrun_before_anything_runs(monkeypatch):
+    from standup.jobs.train import run_stages
+
+    monkeypatch.setenv("WORLD_SIZE", "2")
+    with pytest.raises(ValueError, match="torchrun's ranks"):
+        run_stages(compose("config", overrides=["task=g1_hard", "then=g1_soft"]))

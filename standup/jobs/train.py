@@ -290,6 +290,9 @@ def run_stages(cfg: DictConfig) -> list[Path]:
     first trains (its task, overrides, config and folder)."""
     if not cfg.get("then"):
         return [run(cfg)]
+    if dist_info()[2] > 1:  # each rank would build, train and tear down its process group twice
+        raise ValueError("then= trains the next stage in the same process, which torchrun's ranks do not: run the "
+                         "stages as two commands (init_checkpoint=<the first stage's folder>)")
     this = resumed_config(cfg, Path(cfg.resume), hydra_context()[0]) if cfg.get("resume") else cfg
     nxt, _ = compose_next_stage(this, None)
     validate(to_task(nxt))  # an error in the next stage's settings or folder is named now, not after the first stage
