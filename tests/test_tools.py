@@ -471,3 +471,28 @@ def test_study_starts_mps_for_its_cells_and_stops_it(fake_mps, tmp_path):
     p = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
     assert "[study] CUDA MPS: running" in p.stdout, p.stdout + p.stderr
     assert (fake_mps / "daemon").exists() and (fake_mps / "daemon.log").read_text().split()[3:] == ["get_server_list"]
+
+
+def test_quickstart_on_a_gpu_trains_both_stages_in_one_process_unless_the_soft_one_has_started(tmp_path, monkeypatch):
+    import importlib.util
+
+    import standup.sim.warp_sim as warp_sim
+
+    spec = importlib.util.spec_from_file_location("quickstart", ROOT / "tools" / "quickstart.py")
+    qs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(qs)
+    calls = []
+    monkeypatch.setattr(qs, "sh", lambda *args: calls.append(list(args)))
+    monkeypatch.setattr(warp_sim, "resolve_device", lambda device=None: "cuda:0")
+    out = tmp_path / "qs"
+    qs.main(["--out", str(out)])
+    assert calls == [["tools/train.py", "task=g1_hard", f"checkpoint_dir={out / 'g1_hard'}",
+                      f"then='task=g1_soft checkpoint_dir={out / 'g1_soft'}'"],
+                     ["tools/play.py", f"checkpoint={out / 'g1_soft'}", f"out={out / 'play_soft'}"]]
+    for stage in ("g1_hard", "g1_soft"):  # a quickstart cut short in its soft stage: each stage resumes on its own
+        (out / stage).mkdir(parents=True)
+        (out / stage / "config.yaml").write_text("task_name: x\n")
+        (out / stage / "model_3.pt").write_bytes(b"")
+    calls.clear()
+    qs.main(["--out", str(out)])
+    assert calls[:2] == [["tools/train.py", f"resume={out / 'g1_hard'}"], ["tools/train.py", f"resume={out / 'g1_soft'}"]]
