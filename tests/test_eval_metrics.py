@@ -174,6 +174,8 @@ def test_wilson_interval_known_values():
     for k in range(0, 21):
         lo, hi = M.wilson_interval(k, 20)
         assert 0 <= lo <= k / 20 <= hi <= 1
+    for n in (1, 7, 1000, 4096, 10**6):  # exact ends: rounding left 2e-19 at 0 of 1000, a negative error bar
+        assert M.wilson_interval(0, n)[0] == 0.0 and M.wilson_interval(n, n)[1] == 1.0
 
 
 def test_distribution_percentiles():

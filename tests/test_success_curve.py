@@ -158,12 +158,16 @@ def test_the_tool_writes_table_and_plot_and_names_bad_input(tmp_path):
     done = json.loads((out / "success_curve.json").read_text())
     other = json.loads(json.dumps(done).replace("s_seed1", "t_seed1"))
     other["points"][0]["stands"], other["time_to_standing"]["t_seed1"] = False, None
+    # a point where none stood, with the lower bound an older wilson_interval rounded to 2e-19 (plotted, not refused)
+    other["points"][0]["noisy"].update(successes=0, rate=0.0, ci95=[2.168404344971009e-19, 0.434])
     (tmp_path / "other.json").write_text(json.dumps(other))
     p = run("--from-json", str(out / "success_curve.json"), str(tmp_path / "other.json"), "--out", str(tmp_path / "both"))
     assert p.returncode == 0, p.stderr
     both = (tmp_path / "both" / "success_curve.md").read_text()
     assert "| s_seed1 | g1_hard (hard) | 719 |" in both and "| t_seed1 | g1_hard (hard) | 719 |" in both
     assert "- t_seed1: does not stand at any point played" in both
+    assert "| t_seed1 | g1_hard (hard) | 719 | 0.1 | 300 | 2 | 0/5 = 0.0 % [0.0, 43.4] |" in both
+    assert (tmp_path / "both" / "success_curve.png").stat().st_size > 0
     p = run("--from-json", str(out / "success_curve.json"), str(out / "success_curve.json"), "--out", str(tmp_path / "b"))
     assert p.returncode != 0 and "run 's_seed1' is in curve 1 and curve 2" in p.stderr
     p = run(str(stage), "--from-json", str(out / "success_curve.json"))

@@ -67,6 +67,12 @@
 #   fast_ssc_8k_sf  fast_ssc_8k with the sync-free PPO update and TF32 matmuls for actor and critic
 #             (agent.sync_free_update=true agent.matmul_precision=high, every stage): the update's two levers of the
 #             README's "Throughput", in a training
+#   fast_ssc_8k_sf_std08, fast_ssc_8k_sf_ent  fast_ssc_8k_sf with a narrower exploration noise out of the hard stage:
+#             its action std starting at 0.8 (agent.init_noise_std, 1.0 in the tasks: 0.8 is where g1_hard's 720
+#             iterations end), or its entropy bonus at 0.001 (the soft stage's) instead of 0.003. fast_ssc_8k_sf seed 1
+#             (H100, 2026-12-24) stood on the hard floor from iteration 325, its std still 1.01 (mean of 29) at 359;
+#             the soft stage that starts from it stood with sampled actions (16 of 16 worlds) and fell with the mean
+#             action (0 of 1000): these cells test whether a narrower std out of the hard stage keeps the mean standing
 #   roll      the second shipped motion (motions/roll_standup.csv: roll onto the front, hands and knees, rise), the
 #             paper's protocol like default; the issue asks for it trained the same way and shipped if it stands
 # WORLDS=N (the tasks' num_envs: 4096) trains every stage at N worlds with the same samples and the same
@@ -85,6 +91,7 @@ SEEDS=${SEEDS:-1}
 ROOT=${RESULTS_ROOT:-logs/study}
 CLIP=${CLIP:-clip_bal.npz}
 FAST="agent.max_iterations=${FAST_HARD:-360}" FAST_S="${FAST_SOFT:+agent.max_iterations=$FAST_SOFT}"  # the fast_* cells' stages
+FAST_8K_SF="agent.num_envs=8192 agent.num_steps_per_env=12 agent.sync_free_update=true agent.matmul_precision=high"
 mkdir -p "$ROOT"
 SCALE_HARD="" SCALE_SOFT="" SCALE_EVERY="" TAG=""
 if [ -n "${WORLDS:-}" ]; then  # the task configs' worlds, iterations and minibatches, scaled to WORLDS
@@ -101,7 +108,7 @@ PY
 ) || exit 2
   SCALE_EVERY=${SCALE_EVERY//,/ }; TAG="_w$WORLDS"
 fi
-KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust robust_staged robust_push robust_push_wide robust_hist robust_hist_only robust_ent fast_rsi fast_ssc fast_rev fast_ssc_8k fast_ssc_8k_sf"  # the cells below
+KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust robust_staged robust_push robust_push_wide robust_hist robust_hist_only robust_ent fast_rsi fast_ssc fast_rev fast_ssc_8k fast_ssc_8k_sf fast_ssc_8k_sf_std08 fast_ssc_8k_sf_ent"  # the cells below
 cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args>|<every-stage args>"
   case $1 in
     default)  echo "default|complete|||" ;;
@@ -130,7 +137,9 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args
     fast_ssc) echo "default|complete|$FAST start=curriculum|$FAST_S|" ;;
     fast_rev) echo "default|complete|$FAST start=reverse|$FAST_S|" ;;
     fast_ssc_8k) echo "default|complete|$FAST start=curriculum|$FAST_S|agent.num_envs=8192 agent.num_steps_per_env=12" ;;
-    fast_ssc_8k_sf) echo "default|complete|$FAST start=curriculum|$FAST_S|agent.num_envs=8192 agent.num_steps_per_env=12 agent.sync_free_update=true agent.matmul_precision=high" ;;
+    fast_ssc_8k_sf) echo "default|complete|$FAST start=curriculum|$FAST_S|$FAST_8K_SF" ;;
+    fast_ssc_8k_sf_std08) echo "default|complete|$FAST start=curriculum agent.init_noise_std=0.8|$FAST_S|$FAST_8K_SF" ;;
+    fast_ssc_8k_sf_ent) echo "default|complete|$FAST start=curriculum agent.entropy_coef=0.001|$FAST_S|$FAST_8K_SF" ;;
     *) echo "[study] unknown cell '$1' (known: $KNOWN)" >&2
        return 2 ;;
   esac

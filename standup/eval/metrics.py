@@ -177,14 +177,15 @@ def success(done: np.ndarray, final_height: np.ndarray, final_uprightness: np.nd
 
 # -- statistics ------------------------------------------------------------------------------------
 def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
-    """95 % (default z) Wilson score interval for k successes out of n trials."""
+    """95 % (default z) Wilson score interval for k successes out of n trials. Its lower bound at k = 0 and its
+    upper bound at k = n are exactly 0 and 1 (the formula's, which rounding leaves at e.g. 2e-19 for 0 of 1000)."""
     if n <= 0:
         return (float("nan"), float("nan"))
     p = k / n
     denom = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    return (0.0 if k <= 0 else max(0.0, centre - half), 1.0 if k >= n else min(1.0, centre + half))
 
 
 def distribution(x) -> dict:

@@ -340,8 +340,9 @@ def plot(result: dict, path: Path) -> Path:
             continue
         x = [p[key] / 60 for p in pts]
         y = [100 * p["noisy"]["rate"] for p in pts]
-        err = [[100 * (p["noisy"]["rate"] - p["noisy"]["ci95"][0]) for p in pts],
-               [100 * (p["noisy"]["ci95"][1] - p["noisy"]["rate"]) for p in pts]]
+        # clipped at 0: curves saved before wilson_interval's exact ends hold a lower bound of 2e-19 at 0 successes
+        err = [[100 * max(0.0, p["noisy"]["rate"] - p["noisy"]["ci95"][0]) for p in pts],
+               [100 * max(0.0, p["noisy"]["ci95"][1] - p["noisy"]["rate"]) for p in pts]]
         line = ax.errorbar(x, y, yerr=err, marker="o", ms=4, mfc="white", capsize=2, lw=1.2, label=pipe)[0]
         ok = [(a, b) for a, b, p in zip(x, y, pts) if p["stands"]]
         if ok:
