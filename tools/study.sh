@@ -68,7 +68,7 @@
 #             (agent.sync_free_update=true agent.matmul_precision=high, every stage): the update's two levers of the
 #             README's "Throughput", in a training
 #   fast_ssc_8k_sf_std08, fast_ssc_8k_sf_ent  fast_ssc_8k_sf with a narrower exploration noise out of the hard stage:
-#             its action std starting at 0.8 (agent.init_noise_std, 1.0 in the tasks: 0.8 is where g1_hard's 720
+#             its action std starting at 0.8 (agent.init_noise_std, 1.0 in the tasks: ~0.82 is where g1_hard's 720
 #             iterations end), or its entropy bonus at 0.001 (the soft stage's) instead of 0.003. fast_ssc_8k_sf seed 1
 #             (H100, 2026-12-24) stood on the hard floor from iteration 325, its std still 1.01 (mean of 29) at 359;
 #             the soft stage that starts from it stood with sampled actions (16 of 16 worlds) and fell with the mean
