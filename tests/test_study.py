@@ -103,17 +103,23 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
             assert (task.agent.num_envs, task.agent.num_steps_per_env) == (worlds, steps), cell
             assert task.agent.num_envs * task.agent.num_steps_per_env == paper.agent.num_envs * paper.agent.num_steps_per_env
             assert task.agent.num_mini_batches == paper.agent.num_mini_batches, cell
-    for cell, std, entropy in (("fast_ssc_8k_sf", 1.0, 0.003), ("fast_ssc_8k_sf_std08", 0.8, 0.003),
-                               ("fast_ssc_8k_sf_ent", 1.0, 0.001)):  # the hard stage's exploration noise only
-        line = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS=cell, SEEDS="1"),
+    for cell, std, entropy, iterations in (("fast_ssc_8k_sf", 1.0, 0.003, (360, 100)),
+                                           ("fast_ssc_8k_sf_std08", 0.8, 0.003, (360, 100)),
+                                           ("fast_ssc_8k_sf_ent", 1.0, 0.001, (360, 100)),  # the hard stage's noise only
+                                           ("fast_ssc_8k_sf_std08_s200", 0.8, 0.003, (360, 200)),  # a longer soft stage
+                                           ("fast_ssc_8k_sf_std08_h260s200", 0.8, 0.003, (260, 200))):
+        line = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS=cell, SEEDS="1", FAST_SOFT="40"),
                               capture_output=True, text=True, timeout=60, check=True).stdout
+        if iterations[1] == 100:  # FAST_SOFT shortens the soft stage of the cells that keep the task's
+            iterations = (iterations[0], 40)
         every = line.split('TRAIN_ARGS="')[1].split('"')[0].split()[2:]
         hard = composed_task(["task=g1_hard", *line.split('HARD_ARGS="')[1].split('"')[0].split(), *every])
         soft = composed_task(["task=g1_soft", *line.split('SOFT_ARGS="')[1].split('"')[0].split(), *every])
         assert (hard.agent.init_noise_std, hard.agent.entropy_coef) == (std, entropy), cell
         assert (paper_hard.agent.init_noise_std, paper_hard.agent.entropy_coef) == (1.0, 0.003)  # the cells change it
         assert soft.agent.entropy_coef == paper_soft.agent.entropy_coef == 0.001, cell  # the soft stage: the paper's
-        assert hard.env.curriculum["start_state"].func == "anneal_start_frames" and hard.agent.max_iterations == 360
+        assert hard.env.curriculum["start_state"].func == "anneal_start_frames", cell
+        assert (hard.agent.max_iterations, soft.agent.max_iterations) == iterations, cell
         for task in (hard, soft):
             assert (task.agent.num_envs, task.agent.num_steps_per_env, task.agent.sync_free_update,
                     task.agent.matmul_precision) == (8192, 12, True, "high"), cell
