@@ -127,6 +127,10 @@ class AgentCfg:
     # cores on Ampere and later GPUs: 10-bit mantissa products, float32 sums) or "medium" (bfloat16 products). Only
     # the actor's and critic's layers multiply matrices (the env's terms are elementwise); play.py stays "highest"
     matmul_precision: str = "highest"
+    # A ceiling on the action std that falls with training progress: [[progress, std], ...], piecewise linear, held
+    # before the first point and after the last (null: none). It brings the policy PPO optimises close to the mean
+    # action that play.py, the export and the targets use (standup.jobs.std_schedule)
+    std_max: list | None = None  # (a bare list: OmegaConf refuses ints in a List[List[float]]; validate checks it)
 
 
 @dataclass

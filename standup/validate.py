@@ -86,6 +86,24 @@ def validate_env(env, prefix: str = "env") -> None:
                    "contacts")
 
 
+def check_std_schedule(points, key: str) -> None:
+    """``agent.std_max``: ``[[progress, std], ...]``, at least one point, progress in [0, 1] and increasing, std > 0."""
+    if not isinstance(points, (list, tuple)) or not points:
+        raise ConfigValueError(f"{key} = {points!r}: expected a list of [progress, std] points, e.g. "
+                               "[[0.5, 1.5], [1.0, 0.3]] (null: no ceiling)")
+    last = -1.0
+    for i, pt in enumerate(points):
+        if not isinstance(pt, (list, tuple)) or len(pt) != 2 or not all(isinstance(v, Real) for v in pt):
+            raise ConfigValueError(f"{key}[{i}] = {pt!r}: expected [progress, std], two numbers")
+        p, s = float(pt[0]), float(pt[1])
+        if not 0.0 <= p <= 1.0 or p <= last:
+            raise ConfigValueError(f"{key}[{i}] = {list(pt)}: progress must lie in [0, 1] and increase from point "
+                                   "to point")
+        if not (math.isfinite(s) and s > 0.0):
+            raise ConfigValueError(f"{key}[{i}] = {list(pt)}: the std must be a finite number > 0")
+        last = p
+
+
 def validate_agent(agent, prefix: str = "agent") -> None:
     """AgentCfg: positive intervals and counts; no more minibatches than samples per iteration."""
     check_at_least(agent.num_envs, 1, f"{prefix}.num_envs", "worlds")
@@ -103,6 +121,8 @@ def validate_agent(agent, prefix: str = "agent") -> None:
     check_choice(agent.schedule, SCHEDULES, f"{prefix}.schedule")
     check_choice(agent.matmul_precision, MATMUL_PRECISIONS, f"{prefix}.matmul_precision",
                  " (torch.set_float32_matmul_precision)")
+    if agent.std_max is not None:
+        check_std_schedule(agent.std_max, f"{prefix}.std_max")
     mode = agent.torch_compile_mode
     if mode not in COMPILE_MODES:
         raise ConfigValueError(f"{prefix}.torch_compile_mode = {mode!r}: must be null (off) or one of "

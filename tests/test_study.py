@@ -107,7 +107,8 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
                                            ("fast_ssc_8k_sf_std08", 0.8, 0.003, (360, 100)),
                                            ("fast_ssc_8k_sf_ent", 1.0, 0.001, (360, 100)),  # the hard stage's noise only
                                            ("fast_ssc_8k_sf_std08_s200", 0.8, 0.003, (360, 200)),  # a longer soft stage
-                                           ("fast_ssc_8k_sf_std08_h260s200", 0.8, 0.003, (260, 200))):
+                                           ("fast_ssc_8k_sf_std08_h260s200", 0.8, 0.003, (260, 200)),
+                                           ("fast_ssc_8k_sf_std08_cap", 0.8, 0.003, (360, 100))):
         line = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS=cell, SEEDS="1", FAST_SOFT="40"),
                               capture_output=True, text=True, timeout=60, check=True).stdout
         if iterations[1] == 100:  # FAST_SOFT shortens the soft stage of the cells that keep the task's
@@ -120,6 +121,8 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
         assert soft.agent.entropy_coef == paper_soft.agent.entropy_coef == 0.001, cell  # the soft stage: the paper's
         assert hard.env.curriculum["start_state"].func == "anneal_start_frames", cell
         assert (hard.agent.max_iterations, soft.agent.max_iterations) == iterations, cell
+        assert hard.agent.std_max is None, cell  # the soft stage's action std under a ceiling in the _cap cell only
+        assert soft.agent.std_max == ([[0.5, 1.0], [1.0, 0.3]] if cell.endswith("_cap") else None), cell
         for task in (hard, soft):
             assert (task.agent.num_envs, task.agent.num_steps_per_env, task.agent.sync_free_update,
                     task.agent.matmul_precision) == (8192, 12, True, "high"), cell

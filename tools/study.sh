@@ -78,6 +78,9 @@
 #             2026-12-24, two seeds) ended its 100 soft iterations standing in one seed and falling in the other, and
 #             every fast run's success swung between ~0 and ~100 % from one played checkpoint to the next, on either
 #             floor: do more soft iterations settle the mean action, and can the hard stage give them up?
+#   fast_ssc_8k_sf_std08_cap  fast_ssc_8k_sf_std08 with a ceiling on the soft stage's action std (agent.std_max:
+#             1.0 until half-way, then down to 0.3 at its end; standup/jobs/std_schedule.py): the two fast soft
+#             policies that fell with the mean action stood with sampled ones (63 of 64, 32 of 32 worlds)
 #   roll      the second shipped motion (motions/roll_standup.csv: roll onto the front, hands and knees, rise), the
 #             paper's protocol like default; the issue asks for it trained the same way and shipped if it stands
 # WORLDS=N (the tasks' num_envs: 4096) trains every stage at N worlds with the same samples and the same
@@ -113,7 +116,7 @@ PY
 ) || exit 2
   SCALE_EVERY=${SCALE_EVERY//,/ }; TAG="_w$WORLDS"
 fi
-KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust robust_staged robust_push robust_push_wide robust_hist robust_hist_only robust_ent fast_rsi fast_ssc fast_rev fast_ssc_8k fast_ssc_8k_sf fast_ssc_8k_sf_std08 fast_ssc_8k_sf_ent fast_ssc_8k_sf_std08_s200 fast_ssc_8k_sf_std08_h260s200"  # the cells below
+KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust robust_staged robust_push robust_push_wide robust_hist robust_hist_only robust_ent fast_rsi fast_ssc fast_rev fast_ssc_8k fast_ssc_8k_sf fast_ssc_8k_sf_std08 fast_ssc_8k_sf_ent fast_ssc_8k_sf_std08_s200 fast_ssc_8k_sf_std08_h260s200 fast_ssc_8k_sf_std08_cap"  # the cells below
 cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args>|<every-stage args>"
   case $1 in
     default)  echo "default|complete|||" ;;
@@ -145,6 +148,7 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args
     fast_ssc_8k_sf) echo "default|complete|$FAST start=curriculum|$FAST_S|$FAST_8K_SF" ;;
     fast_ssc_8k_sf_std08) echo "default|complete|$FAST start=curriculum agent.init_noise_std=0.8|$FAST_S|$FAST_8K_SF" ;;
     fast_ssc_8k_sf_ent) echo "default|complete|$FAST start=curriculum agent.entropy_coef=0.001|$FAST_S|$FAST_8K_SF" ;;
+    fast_ssc_8k_sf_std08_cap) echo "default|complete|$FAST start=curriculum agent.init_noise_std=0.8|$FAST_S agent.std_max=[[0.5,1.0],[1.0,0.3]]|$FAST_8K_SF" ;;
     fast_ssc_8k_sf_std08_s200) echo "default|complete|$FAST start=curriculum agent.init_noise_std=0.8|agent.max_iterations=200|$FAST_8K_SF" ;;
     fast_ssc_8k_sf_std08_h260s200) echo "default|complete|agent.max_iterations=260 start=curriculum agent.init_noise_std=0.8|agent.max_iterations=200|$FAST_8K_SF" ;;
     *) echo "[study] unknown cell '$1' (known: $KNOWN)" >&2

@@ -14,6 +14,7 @@ from standup.checkpoint import CKPT_RE, atomic_save, latest_checkpoint, load_che
 from standup.checkpoint import widen_actor_history
 from standup.config import AgentCfg
 from standup.eval.training_log import PROCESS_AGE, PROCESS_ITERATION
+from standup.jobs.std_schedule import set_std_max, std_ceiling
 from standup.profiling import process_age
 
 
@@ -48,6 +49,7 @@ def rsl_rl_cfg(agent: AgentCfg, logger: str = "tensorboard", wandb_project: str 
         "logger": log,
         "run_name": run_name,
         "torch_compile_mode": agent.torch_compile_mode,
+        "std_max": [list(map(float, pt)) for pt in agent.std_max] if agent.std_max is not None else None,
         "check_for_nan": False,  # rsl_rl's per-step check (3 host syncs a step); StandUpRunner checks once an iteration
         "actor": actor,
         "critic": dict(model),
@@ -281,10 +283,17 @@ class StandUpRunner(OnPolicyRunner):
         alg, update, process = self.alg, self.alg.update, self.alg.process_env_step
         own = {k: vars(alg)[k] for k in ("update", "process_env_step") if k in vars(alg)}  # e.g. a profiler's
 
+        schedule = self.cfg.get("std_max")
+
+        def ceiling():  # the action std's ceiling for the iteration about to be collected (agent.std_max)
+            if schedule is not None:
+                set_std_max(alg.get_policy().distribution, std_ceiling(schedule, self.env.training_progress()))
+
         def checked_update():
             guard.check_rollout(rollout)
             losses = update()
             guard.check(losses, alg.get_policy().output_std)
+            ceiling()
             return losses
 
         def flagged_step(obs, rewards, dones, extras):
@@ -292,6 +301,7 @@ class StandUpRunner(OnPolicyRunner):
             return process(obs, rewards, dones, extras)
 
         alg.update, alg.process_env_step = checked_update, flagged_step
+        ceiling()
         try:
             super().learn(num_learning_iterations, init_at_random_ep_len)
         except NonFiniteTrainingError:
