@@ -1,4 +1,4 @@
-"""Small batched rotation helpers (torch, quaternions as w, x, y, z)."""
+"""Small batched math helpers (torch): rotations (quaternions as w, x, y, z), a clipped Gaussian's mean."""
 
 from __future__ import annotations
 
@@ -41,3 +41,13 @@ def yaw_quat(yaw: torch.Tensor) -> torch.Tensor:
     h = 0.5 * yaw
     z = torch.zeros_like(h)
     return torch.stack((torch.cos(h), z, z, torch.sin(h)), dim=-1)
+
+
+def expected_clipped_gaussian(mu: torch.Tensor, sigma: torch.Tensor, clip: float = 1.0) -> torch.Tensor:
+    """E[clip(mu + sigma * eps, -clip, clip)], eps ~ N(0, 1), elementwise (closed form; sigma > 0): the mean of the
+    action a Gaussian policy's env executes where the env clips its actions, which differs from clip(mu) as sigma
+    grows (mu = 1, sigma = 0.8, clip 1: 0.682)."""
+    a, b = (-clip - mu) / sigma, (clip - mu) / sigma
+    cdf_a, cdf_b = torch.special.ndtr(a), torch.special.ndtr(b)
+    pdf = lambda x: torch.exp(-0.5 * x * x) * 0.3989422804014327  # noqa: E731 (1 / sqrt(2 pi))
+    return clip * (1.0 - cdf_b - cdf_a) + mu * (cdf_b - cdf_a) + sigma * (pdf(a) - pdf(b))

@@ -64,13 +64,29 @@ def test_play_and_compare(tmp_path):
     assert np.allclose(r["qpos"][0], r["ref_qpos"][0], atol=1e-5)  # the state of frame 500, no reset noise
     assert not np.allclose(r["qpos"][0], first["qpos"][0], atol=1e-2)  # not frame 0
 
+    # expected=true: E[clip(mu + sigma eps)] per joint, which lies between 0 and clip(mu) on its side, so the first
+    # step's PD targets sit between the reference and the mean action's (the joint-limit clamp keeps the order)
+    e = tmp_path / "expected"
+    run("tools/play.py", f"checkpoint={ckpt}", "device=cpu", "floor=soft", "num_envs=2", f"out={e}", "video=false",
+        "snapshots=0", "plots=false", "expected=true")
+    x = np.load(e / "rollout.npz")
+    assert json.loads((e / "metrics.json").read_text())["actions"] == "expected"
+    ref1 = first["ref_qpos"][1, 0, first["qpos_adr"]]  # index 1: the first action's targets (0: the reset state)
+    mean_step, expected_step = first["ctrl"][1, 0] - ref1, x["ctrl"][1, 0] - ref1
+    assert np.all(expected_step * mean_step >= -1e-7) and np.all(np.abs(expected_step) <= np.abs(mean_step) + 1e-4)
+    assert np.abs(mean_step).max() - np.abs(expected_step).max() > 1e-3  # an untrained policy's std ~1: it shrinks
+
 
 def test_stochastic_needs_a_policy():
     sys.path.insert(0, str(ROOT))
     from standup.jobs.play import run as play
 
-    with pytest.raises(ValueError, match="stochastic=true samples the policy"):
+    with pytest.raises(ValueError, match="stochastic=true uses the policy's action distribution"):
         play(checkpoint="none", stochastic=True, device="cpu")
+    with pytest.raises(ValueError, match="expected=true uses the policy's action distribution"):
+        play(checkpoint="none", expected=True, device="cpu")
+    with pytest.raises(ValueError, match="give one of them"):
+        play(checkpoint=str(ROOT / "policies" / "g1_soft_default.pt"), stochastic=True, expected=True, device="cpu")
 
 
 def test_a_mistyped_play_key_names_the_nearest_one():
@@ -81,3 +97,19 @@ def test_a_mistyped_play_key_names_the_nearest_one():
     with pytest.raises(SystemExit, match=r"unknown key 'zzz'\. \(standup-play --help"):  # nothing close: no guess
         check_keys({"zzz": 1})
     check_keys({"num_envs": 4, "env.floor.name": "hard"})  # known keys and env.* overrides pass
+
+
+def test_the_expected_clipped_action_matches_sampling_and_tends_to_the_clipped_mean():
+    import torch
+
+    from standup.torch_math import expected_clipped_gaussian
+
+    torch.manual_seed(0)
+    mu = torch.tensor([-2.0, -1.0, -0.3, 0.0, 0.5, 1.0, 3.0])
+    sigma = torch.tensor([0.8, 0.8, 0.3, 1.0, 0.8, 0.8, 0.5])
+    sampled = (mu + sigma * torch.randn(400_000, mu.numel())).clamp(-1.0, 1.0).mean(0)
+    assert torch.allclose(expected_clipped_gaussian(mu, sigma), sampled, atol=4e-3)
+    assert expected_clipped_gaussian(torch.tensor(1.0), torch.tensor(0.8)) == pytest.approx(0.6824, abs=1e-4)
+    assert torch.allclose(expected_clipped_gaussian(mu, torch.full_like(mu, 1e-5)), mu.clamp(-1, 1), atol=1e-5)
+    assert torch.allclose(expected_clipped_gaussian(mu, sigma, clip=0.5),
+                          (mu + sigma * torch.randn(400_000, mu.numel())).clamp(-0.5, 0.5).mean(0), atol=4e-3)

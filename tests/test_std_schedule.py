@@ -88,3 +88,22 @@ def test_a_ceiling_above_the_std_changes_nothing():
     assert env.stds == free_env.stds
     for a, b in zip(capped.alg.get_policy().parameters(), free.alg.get_policy().parameters()):
         assert torch.equal(a, b)
+
+
+def test_a_played_policy_samples_under_the_ceiling_its_training_ended_at():
+    from types import SimpleNamespace
+
+    from standup.jobs.play import load_policy
+
+    torch.manual_seed(0)
+    schedule = [[0.0, 0.8], [1.0, 0.2]]
+    runner, env = train(schedule)
+    saved = dict(runner.alg.save(), iter=2)
+    env.observation_manager = SimpleNamespace(groups={"policy": None})
+    obs = env.get_observations()
+    for std_max, std in ((schedule, 0.2), (None, 1.0)):  # the learned std parameter is still 1.0 (above)
+        agent = AgentCfg(num_envs=4, num_steps_per_env=2, hidden_dims=[8], num_mini_batches=2, std_max=std_max)
+        policy = load_policy(env, SimpleNamespace(agent=agent), saved)
+        with torch.inference_mode():
+            spread = torch.stack([policy(obs, stochastic_output=True) for _ in range(400)]) - policy(obs)
+        assert float(spread.std()) == pytest.approx(std, rel=0.05), std_max

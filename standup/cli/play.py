@@ -6,6 +6,7 @@
   standup-play checkpoint=... noise_q=0.05 noise_qd=0.2 num_envs=2000   # stronger noise
   standup-play checkpoint=none floor=hard                # no policy: PD tracks the reference (baseline)
   standup-play checkpoint=... stochastic=true num_envs=64   # actions sampled as in training
+  standup-play checkpoint=... expected=true              # the executed mean E[clip(mu + sigma eps)], not clip(mu)
   standup-play checkpoint=... start_frame=600            # start from reference frame 600 (default 0)
   standup-play device=cpu steps=20 video=false snapshots=0 plots=false   # a short smoke run
 (``python tools/play.py ...`` is the same command.) Arguments are Hydra-style overrides like train.py's:
@@ -29,6 +30,7 @@ KEYS = {
     "noise_q": "joint-position reset noise std [rad] (overrides noise)",
     "noise_qd": "velocity reset noise std (overrides noise)",
     "stochastic": "sample actions as in training instead of the mean",
+    "expected": "the mean of the clipped action under the policy's noise, E[clip(mu + sigma eps)], not clip(mu)",
     "start_frame": "reference frame to start from",
     "steps": "policy steps to roll out (default: the whole episode)",
     "video": "write standup.mp4",

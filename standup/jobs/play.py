@@ -1,6 +1,7 @@
 """The body of tools/play.py: load a checkpoint and its config, roll the policy out with its mean
-action (or, ``stochastic=true``, sampled as in training), on one world or with reset noise over many,
-and write metrics, plots, snapshots and a video."""
+action (or, ``stochastic=true``, sampled as in training; ``expected=true``, the mean of the clipped action the
+env executes under the policy's own noise), on one world or with reset noise over many, and write metrics,
+plots, snapshots and a video."""
 
 from __future__ import annotations
 
@@ -84,14 +85,45 @@ def set_reset_noise(task, noise_q: float, noise_qd: float, start_frames: int, fi
     task.env.curriculum = {}
 
 
-def load_policy(env, task, saved: dict):
-    """The inference policy of a checkpoint dict (read weights-only by :func:`load_checkpoint`)."""
+def load_policy(env, task, saved: dict, expected: bool = False):
+    """The inference policy of a checkpoint dict (read weights-only by :func:`load_checkpoint`): its mean action,
+    or (``expected``) the mean of the action the env executes under the policy's own exploration noise,
+    E[clip(mu + sigma * eps)] (:func:`standup.torch_math.expected_clipped_gaussian`; clip(mu) where sigma -> 0)."""
     from standup.jobs.training import StandUpRunner, rsl_rl_cfg
 
     runner = StandUpRunner(env, rsl_rl_cfg(task.agent, env_groups=list(env.observation_manager.groups)), log_dir=None,
                            device=str(env.device))
     runner.load_dict(saved, load_cfg={"actor": True})  # shipped (optimiser-free) files too
-    return runner.get_inference_policy(device=str(env.device))
+    if task.agent.std_max is not None:  # stochastic=true samples as the training ended: under its last std ceiling
+        from standup.jobs.std_schedule import set_std_max, std_ceiling
+
+        set_std_max(runner.alg.get_policy().distribution, std_ceiling(task.agent.std_max, 1.0))
+    inference = runner.get_inference_policy(device=str(env.device))
+    if not expected:
+        return inference
+    from standup.torch_math import expected_clipped_gaussian
+
+    sigma, clip = policy_std(runner.alg.get_policy().distribution).to(env.device), action_clip(env)
+    return lambda obs: expected_clipped_gaussian(inference(obs), sigma, clip)
+
+
+def policy_std(distribution) -> torch.Tensor:
+    """The action std an rsl_rl GaussianDistribution samples with (its parameter under its std_range clamp)."""
+    if getattr(distribution, "std_type", None) == "scalar":
+        return distribution.std_param.detach().clamp(*distribution.std_range)
+    if getattr(distribution, "std_type", None) == "log":
+        return distribution.log_std_param.detach().clamp(*distribution.log_std_range).exp()
+    raise TypeError("expected=true needs a Gaussian policy with a state-independent std; got "
+                    f"{type(distribution).__name__}")
+
+
+def action_clip(env) -> float:
+    """The clip the env's action terms apply to the policy's actions (one value for all of them)."""
+    terms = list(env.action_manager.active.values())
+    clips = {float(t.clip) for t in terms if hasattr(t, "clip")}
+    if len(clips) != 1 or not all(hasattr(t, "clip") for t in terms):
+        raise ValueError(f"expected=true needs every action term to clip the actions at one value; got {sorted(clips)}")
+    return clips.pop()
 
 
 def rollout(env, policy, label: str, progress_every: int = 100, steps: int | None = None):
@@ -123,7 +155,7 @@ def zero_policy(num_actions: int):
 
 def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", noise_q=None, noise_qd=None,
         video=True, snapshots=6, label=None, save_rollout=None, plots=True, seed=0, task="g1_soft",
-        stochastic=False, start_frame=0, steps=None, **overrides) -> dict:
+        stochastic=False, expected=False, start_frame=0, steps=None, **overrides) -> dict:
     from standup.envs.standup_env import StandUpEnv
 
     if isinstance(checkpoint, str) and checkpoint.lower() == "none":  # the reference through the PD actuators
@@ -146,15 +178,19 @@ def run(checkpoint=None, out=None, num_envs=1, device="auto", noise="none", nois
     if noise_q is not None or noise_qd is not None:
         frames = 6
     set_reset_noise(task, q, qd, frames, first_frame=int(start_frame))
-    if stochastic and cfg_path is None:
-        raise ValueError("stochastic=true samples the policy's action distribution: give a checkpoint, not none")
-    actions = "stochastic" if stochastic else "deterministic"
+    if (stochastic or expected) and cfg_path is None:
+        raise ValueError(f"{'stochastic' if stochastic else 'expected'}=true uses the policy's action distribution: "
+                         "give a checkpoint, not none")
+    if stochastic and expected:
+        raise ValueError("stochastic=true samples actions, expected=true takes their executed mean: give one of them")
+    actions = "stochastic" if stochastic else "expected" if expected else "deterministic"
     label = label or (f"{'reference_pd' if cfg_path is None else task.task_name}@{task.env.floor.name}"
-                      + ("+stochastic" if stochastic else "") + (f"+from_frame_{start_frame}" if start_frame else ""))
+                      + ("+stochastic" if stochastic else "+expected" if expected else "")
+                      + (f"+from_frame_{start_frame}" if start_frame else ""))
     out = Path(out or Path("logs") / "play" / f"{ckpt.stem}_{task.env.floor.name}_{time.strftime('%Y%m%d_%H%M%S')}")
     torch.manual_seed(int(seed))
     env = StandUpEnv(task.env, num_envs=int(num_envs), device=device)
-    policy = zero_policy(env.num_actions) if saved is None else load_policy(env, task, saved)
+    policy = zero_policy(env.num_actions) if saved is None else load_policy(env, task, saved, expected=bool(expected))
     reference = provenance.verdict(saved, env.motion)
     if reference.startswith("differs"):
         print(f"[play] warning: {ckpt} was trained on another reference ({reference}); give the motion and the "
