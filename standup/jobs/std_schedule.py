@@ -1,9 +1,11 @@
 """A ceiling on the policy's action std that falls with training progress (``agent.std_max``).
 
-PPO optimises the sampled policy; ``play.py``, the export and the targets use its mean action. The fast recipe's
-soft policies stood with sampled actions and fell with the mean (policies/README.md, 2026-12-24: 63 of 64 and
-32 of 32 sampled worlds against 0 % and 30 % of 1000 with the mean), at an action std near 0.8-1.0. A ceiling that
-comes down over the last part of training makes the policy that PPO optimises close to the mean one by the end.
+PPO optimises the sampled policy; ``play.py``, the export and the targets use its mean action. The env clips the
+sampled actions, so at a large std the mean of what it executes, E[clip(mu + sigma eps)], is not clip(mu). The
+fast recipe's soft policies stood with sampled actions and with that expected action, and fell with clip(mu)
+(policies/README.md, 2026-12-24: 63 of 64 and 32 of 32 sampled worlds against 0 % and 30 % of 1000 with the mean),
+at an action std near 0.8-1.0. A ceiling that comes down over the last part of training makes the policy that PPO
+optimises close to the mean one by the end.
 
 ``agent.std_max`` is a piecewise-linear schedule ``[[progress, std], ...]`` over the env's
 ``training_progress()`` (0 -> 1 over ``max_iterations``, resumes included): before the first point its std, after
