@@ -46,8 +46,11 @@ def yaw_quat(yaw: torch.Tensor) -> torch.Tensor:
 def expected_clipped_gaussian(mu: torch.Tensor, sigma: torch.Tensor, clip: float = 1.0) -> torch.Tensor:
     """E[clip(mu + sigma * eps, -clip, clip)], eps ~ N(0, 1), elementwise (closed form; sigma > 0): the mean of the
     action a Gaussian policy's env executes where the env clips its actions, which differs from clip(mu) as sigma
-    grows (mu = 1, sigma = 0.8, clip 1: 0.682)."""
-    a, b = (-clip - mu) / sigma, (clip - mu) / sigma
-    cdf_a, cdf_b = torch.special.ndtr(a), torch.special.ndtr(b)
-    pdf = lambda x: torch.exp(-0.5 * x * x) * 0.3989422804014327  # noqa: E731 (1 / sqrt(2 pi))
-    return clip * (1.0 - cdf_b - cdf_a) + mu * (cdf_b - cdf_a) + sigma * (pdf(a) - pdf(b))
+    grows (mu = 1, sigma = 0.8, clip 1: 0.682). Plain ops (erf, exp): TorchScript and ONNX export it."""
+    a = (-clip - mu) / sigma
+    b = (clip - mu) / sigma
+    cdf_a = 0.5 * (1.0 + torch.erf(a * 0.7071067811865476))  # Phi(x) = (1 + erf(x / sqrt 2)) / 2
+    cdf_b = 0.5 * (1.0 + torch.erf(b * 0.7071067811865476))
+    pdf_a = torch.exp(-0.5 * a * a) * 0.3989422804014327  # phi(x) = exp(-x^2 / 2) / sqrt(2 pi)
+    pdf_b = torch.exp(-0.5 * b * b) * 0.3989422804014327
+    return clip * (1.0 - cdf_b - cdf_a) + mu * (cdf_b - cdf_a) + sigma * (pdf_a - pdf_b)

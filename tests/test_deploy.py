@@ -71,6 +71,32 @@ def test_onnx_and_torchscript_equal_the_torch_actor_on_recorded_observations(exp
     assert any(np.allclose(onnx.numpy_helper.to_array(t).ravel(), mean) for t in m.graph.initializer)
 
 
+def test_expected_export_outputs_the_expected_clipped_action_and_stands_in_plain_mujoco(exported, actor, tmp_path):
+    """--expected: the networks output E[clip(mu + sigma eps)] with the checkpoint's std (play.py expected=true)."""
+    from standup.deploy import sim2sim as S
+    from standup.deploy.export import actor_actions, export
+    from standup.deploy.onnx_policy import OnnxPolicy
+    from standup.eval import metrics as M
+    from standup.sim import floor as F
+    from standup.torch_math import expected_clipped_gaussian
+
+    spec = export(SHIPPED, tmp_path, expected=True)
+    sigma = actor.distribution.std_param.detach()
+    assert spec["network"]["expected_action"] == {"sigma": pytest.approx(sigma.tolist()), "clip": 1.0}
+    assert spec["network"]["output_meaning"].startswith("the expected clipped action")
+    obs = torch.as_tensor(recorded_observations(exported[0]))
+    mean = actor_actions(actor, obs)
+    ref = expected_clipped_gaussian(mean, sigma).numpy()
+    pol = OnnxPolicy(tmp_path / "policy.onnx")
+    with torch.inference_mode():
+        d_ts = (torch.jit.load(str(tmp_path / "policy.pt"))(obs).numpy() - ref).__abs__().max()
+    d_onnx = np.abs(np.stack([pol(o) for o in obs.numpy()]) - ref).max()
+    assert d_onnx <= 1e-5 and d_ts <= 1e-5, (d_onnx, d_ts)
+    assert np.abs(ref - mean.clamp(-1, 1).numpy()).max() > 0.1 and np.abs(ref).max() <= 1.0  # pulled inside the clip
+    k = M.compute_metrics(S.rollout(S.load(tmp_path, F.preset("soft"))))["metrics"]
+    assert k["final_pelvis_height_m"] >= 0.75 and k["final_uprightness"] >= 0.95, k
+
+
 def test_policy_json_has_what_a_runtime_needs(exported):
     from standup.deploy.spec import load_spec, sha256
     from standup.motion import resolve_motion_path

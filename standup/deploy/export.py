@@ -1,8 +1,9 @@
 """Checkpoint -> ``policy.onnx`` + ``policy.pt`` (TorchScript) + ``policy.json`` in one folder.
 
 The networks take the raw observation (the normaliser is inside) as float32 ``obs`` of shape
-(1, obs_size) and return the mean action ``actions`` (1, 29). ``policy.json`` (``standup.deploy.spec``)
-holds what a runtime needs around them.
+(1, obs_size) and return the mean action ``actions`` (1, 29), or with ``expected`` the mean of the clipped
+action under the policy's own noise (``standup.deploy.expected_action``). ``policy.json``
+(``standup.deploy.spec``) holds what a runtime needs around them.
 """
 
 from __future__ import annotations
@@ -41,32 +42,42 @@ def load_actor(checkpoint: str | Path, agent) -> torch.nn.Module:
     return actor
 
 
-def actor_actions(actor, obs: torch.Tensor) -> torch.Tensor:
-    """The torch actor's deterministic action for a batch of raw observations."""
+def actor_actions(actor, obs: torch.Tensor, sigma: torch.Tensor | None = None, clip: float = 1.0) -> torch.Tensor:
+    """The torch actor's deterministic action for a batch of raw observations: its mean, or with ``sigma`` the
+    expected clipped action E[clip(mean + sigma eps, -clip, clip)]."""
     from tensordict import TensorDict
 
+    from standup.torch_math import expected_clipped_gaussian
+
     with torch.inference_mode():
-        return actor(TensorDict({"policy": obs}, batch_size=[obs.shape[0]]))
+        mean = actor(TensorDict({"policy": obs}, batch_size=[obs.shape[0]]))
+        return mean if sigma is None else expected_clipped_gaussian(mean, sigma, clip)
 
 
-def write_networks(actor, out: Path) -> tuple[Path, Path]:
+def write_networks(actor, out: Path, sigma: torch.Tensor | None = None, clip: float = 1.0) -> tuple[Path, Path]:
+    """policy.pt and policy.onnx: the mean action, or with ``sigma`` the expected clipped action."""
+    from standup.deploy.expected_action import ExpectedAction
+
+    def head(module):
+        return module if sigma is None else ExpectedAction(module, sigma, clip)
+
     obs_size = actor.obs_dim
-    jit = torch.jit.script(actor.as_jit())
+    jit = torch.jit.script(head(actor.as_jit()))
     ts = out / "policy.pt"
     jit.save(str(ts))
     onnx_path = out / "policy.onnx"
     with warnings.catch_warnings():  # the TorchScript-based exporter: no onnxscript needed for a plain MLP
         warnings.simplefilter("ignore", DeprecationWarning)
-        torch.onnx.export(actor.as_onnx(verbose=False), (torch.zeros(1, obs_size),), str(onnx_path),
+        torch.onnx.export(head(actor.as_onnx(verbose=False)), (torch.zeros(1, obs_size),), str(onnx_path),
                           export_params=True, opset_version=ONNX_OPSET, input_names=[S.INPUT_NAME],
                           output_names=[S.OUTPUT_NAME], dynamo=False)
     return onnx_path, ts
 
 
-def check_networks(actor, out: Path, obs: np.ndarray) -> dict:
+def check_networks(actor, out: Path, obs: np.ndarray, sigma: torch.Tensor | None = None, clip: float = 1.0) -> dict:
     """max |delta| of TorchScript and (with onnxruntime) ONNX against the torch actor on ``obs`` (n, obs_size)."""
     x = torch.as_tensor(np.asarray(obs, dtype=np.float32))
-    ref = actor_actions(actor, x).numpy()
+    ref = actor_actions(actor, x, sigma, clip).numpy()
     ts = torch.jit.load(str(out / "policy.pt"))
     with torch.inference_mode():
         res = {"torchscript_max_abs_diff": float(np.abs(ts(x).numpy() - ref).max())}
@@ -87,9 +98,11 @@ def probe_observations(actor, n: int = 32, seed: int = 0) -> np.ndarray:
     return (mean + std * rng.standard_normal((n, mean.shape[0]))).astype(np.float32)
 
 
-def export(checkpoint: str | Path | None, out: str | Path | None = None, overrides: dict | None = None) -> dict:
+def export(checkpoint: str | Path | None, out: str | Path | None = None, overrides: dict | None = None,
+           expected: bool = False) -> dict:
     """Export a checkpoint (run folder, model_<iter>.pt or shipped .pt; None: the shipped g1_soft policy).
-    Returns the written spec; ``out`` defaults to ``<checkpoint stem>_export/`` beside it."""
+    Returns the written spec; ``out`` defaults to ``<checkpoint stem>_export/`` beside it. ``expected``: the
+    networks output E[clip(mu + sigma eps)] with the policy's std sigma (as ``play.py expected=true``)."""
     from standup.jobs.play import build_task, checkpoint_and_config
     from standup.motion import load_motion, resolve_motion_path
     from standup.sim.scene import build_robot_model
@@ -109,8 +122,18 @@ def export(checkpoint: str | Path | None, out: str | Path | None = None, overrid
               "config": cfg_path.name, "reference_vs_training": reference}
     spec = S.make_spec(task, model, motion, resolve_motion_path(task.env.motion), actor.obs_dim,
                        int(actor.mlp[-1].out_features), source)
-    write_networks(actor, out)
+    sigma, clip = None, float(spec["action"]["clip"][1])
+    if expected:
+        from standup.deploy.expected_action import policy_std
+        from standup.jobs.std_schedule import std_ceiling
+
+        ceiling = None if task.agent.std_max is None else std_ceiling(task.agent.std_max, 1.0)
+        sigma = policy_std(actor.distribution, ceiling)
+        spec["network"]["output_meaning"] = ("the expected clipped action E[clip(mu + sigma eps, -clip, clip)] of the "
+                                             "Gaussian policy, mu its mean, sigma its std (deterministic)")
+        spec["network"]["expected_action"] = {"sigma": [float(v) for v in sigma], "clip": clip}
+    write_networks(actor, out, sigma, clip)
     spec["checked"] = {"observations": "32 draws of normaliser mean + std * N(0, 1)",
-                       **check_networks(actor, out, probe_observations(actor))}
+                       **check_networks(actor, out, probe_observations(actor), sigma, clip)}
     S.write_spec(spec, out / "policy.json")
     return spec

@@ -103,18 +103,10 @@ def load_policy(env, task, saved: dict, expected: bool = False):
         return inference
     from standup.torch_math import expected_clipped_gaussian
 
+    from standup.deploy.expected_action import policy_std
+
     sigma, clip = policy_std(runner.alg.get_policy().distribution).to(env.device), action_clip(env)
     return lambda obs: expected_clipped_gaussian(inference(obs), sigma, clip)
-
-
-def policy_std(distribution) -> torch.Tensor:
-    """The action std an rsl_rl GaussianDistribution samples with (its parameter under its std_range clamp)."""
-    if getattr(distribution, "std_type", None) == "scalar":
-        return distribution.std_param.detach().clamp(*distribution.std_range)
-    if getattr(distribution, "std_type", None) == "log":
-        return distribution.log_std_param.detach().clamp(*distribution.log_std_range).exp()
-    raise TypeError("expected=true needs a Gaussian policy with a state-independent std; got "
-                    f"{type(distribution).__name__}")
 
 
 def action_clip(env) -> float:
