@@ -121,6 +121,27 @@ def test_the_curve_plays_a_checkpoint_as_play_does_and_resumes(tmp_path, monkeyp
         C.curve([stage], num_envs=4, device="cpu", steps=40, out=out, log=None)
 
 
+def test_an_expected_action_curve_plays_as_play_does_and_keeps_its_points_apart(tmp_path):
+    from standup.jobs import play
+
+    stage = tmp_path / "shipped_seed1" / "g1_hard"
+    stage.mkdir(parents=True)
+    shutil.copyfile(ROOT / "policies" / "g1_hard_default.pt", stage / "model_719.pt")
+    shutil.copyfile(ROOT / "policies" / "g1_hard_default.yaml", stage / "config.yaml")
+    (stage / "metrics.jsonl").write_text(json.dumps(row(719, 300.0, 1)) + "\n")
+    out = tmp_path / "curve"
+    (p,) = C.curve([stage], num_envs=2, device="cpu", steps=30, out=out, log=None, expected=True)["points"]
+    clean = play.run(checkpoint=str(stage / "model_719.pt"), num_envs=1, device="cpu", steps=30, video=False,
+                     snapshots=0, plots=False, out=str(tmp_path / "p"), expected=True)
+    mean = play.run(checkpoint=str(stage / "model_719.pt"), num_envs=1, device="cpu", steps=30, video=False,
+                    snapshots=0, plots=False, out=str(tmp_path / "m"))
+    h = p["deterministic"]["final_pelvis_height_m"]
+    assert h == pytest.approx(clean["metrics"]["final_pelvis_height_m"], abs=1e-6)
+    assert not math.isclose(h, mean["metrics"]["final_pelvis_height_m"], abs_tol=1e-4)  # another action
+    with pytest.raises(ValueError, match="other settings.*actions"):  # a mean-action curve does not reuse them
+        C.curve([stage], num_envs=2, device="cpu", steps=30, out=out, log=None)
+
+
 def test_the_tool_writes_table_and_plot_and_names_bad_input(tmp_path):
     run = lambda *a: subprocess.run([sys.executable, "tools/success_curve.py", *a], cwd=ROOT, capture_output=True,
                                     text=True, timeout=300)

@@ -37,6 +37,8 @@ def main(argv=None) -> int:
     p.add_argument("--device", default="auto")
     p.add_argument("--deadline", type=float, default=None, metavar="S",
                    help="start no point after this many seconds of this process (the rest: the same command again)")
+    p.add_argument("--expected", action="store_true",
+                   help="play the expected clipped action E[clip(mu + sigma eps)] (play.py expected=true), not the mean")
     p.add_argument("--out", type=Path, default=Path("logs/success_curve"))
     a = p.parse_args(argv)
     for spec in a.iterations or []:
@@ -60,7 +62,7 @@ def main(argv=None) -> int:
             result = C.merge([C.read_result(f) for f in a.from_json])
         else:
             result = C.curve(a.stages, a.iterations, num_envs=a.num_envs, device=a.device, seed=a.seed,
-                             floor=a.floor, steps=a.steps, out=a.out, deadline=a.deadline)
+                             floor=a.floor, steps=a.steps, out=a.out, deadline=a.deadline, expected=a.expected)
     except (FileNotFoundError, ValueError) as e:
         raise SystemExit(f"success_curve: {e}") from None
     a.out.mkdir(parents=True, exist_ok=True)

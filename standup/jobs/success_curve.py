@@ -97,9 +97,10 @@ def pipeline_timelines(stages: list[Path]) -> dict[Path, dict[int, dict]]:
     return out
 
 
-def play_settings(stages: list[Path], num_envs: int, seed: int, floor, steps, device: str) -> dict:
+def play_settings(stages: list[Path], num_envs: int, seed: int, floor, steps, device: str,
+                  expected: bool = False) -> dict:
     return {"stages": [str(s) for s in stages], "num_envs": int(num_envs), "seed": int(seed), "floor": floor,
-            "steps": steps, "device": device, "noise": "train"}
+            "steps": steps, "device": device, "noise": "train", **({"actions": "expected"} if expected else {})}
 
 
 class Seeded:
@@ -137,9 +138,10 @@ def build_envs(ckpt: Path, num_envs: int, device: str, seed: int, floor=None):
             Seeded(lambda: StandUpEnv(clean.env, num_envs=1, device=device), seed))
 
 
-def play_point(ckpt: Path, task, noisy: Seeded, clean: Seeded, steps=None) -> dict:
+def play_point(ckpt: Path, task, noisy: Seeded, clean: Seeded, steps=None, expected: bool = False) -> dict:
     """The noisy worlds' success and the noise-free world's final state of one checkpoint (tools/play.py's draws:
-    the seed, the env's build, the policy's build, then the rollout)."""
+    the seed, the env's build, the policy's build, then the rollout); ``expected``: with the expected clipped
+    action (tools/play.py expected=true) instead of the mean."""
     import numpy as np
     import torch
 
@@ -152,7 +154,7 @@ def play_point(ckpt: Path, task, noisy: Seeded, clean: Seeded, steps=None) -> di
     for name, seeded in (("noisy", noisy), ("deterministic", clean)):
         seeded.restore()
         with contextlib.redirect_stdout(io.StringIO()):  # rsl_rl prints the models at each build
-            policy = load_policy(seeded.env, task, saved)
+            policy = load_policy(seeded.env, task, saved, expected=expected)
         with torch.inference_mode():  # the env's tensors from an earlier rollout are inference tensors
             r = rollout(seeded.env, policy, label=name, progress_every=0, steps=steps)
         pw = per_world_metrics(r)
@@ -192,7 +194,7 @@ def stands(point: dict, targets: StandingTargets) -> bool:
 
 def curve(stages: list[Path], iterations=None, num_envs: int = 1000, device: str = "auto", seed: int = 0, floor=None,
           steps=None, out: Path | None = None, deadline: float | None = None, targets=StandingTargets(),
-          log=print) -> dict:
+          log=print, expected: bool = False) -> dict:
     """Play the checkpoints of ``stages`` (see the module docstring) and return {"settings", "targets", "points",
     "time_to_standing"}. ``deadline``: seconds of this process's age after which no new point starts."""
     from standup.profiling import process_age
@@ -205,7 +207,7 @@ def curve(stages: list[Path], iterations=None, num_envs: int = 1000, device: str
                              f"{s.parent.resolve()}): give them in two calls (--out apart) or rename one folder")
     plan = {s: stage_checkpoints(s, iterations) for s in stages}  # every error before any work
     times = pipeline_timelines(stages)
-    settings = play_settings(stages, num_envs, seed, floor, steps, device)
+    settings = play_settings(stages, num_envs, seed, floor, steps, device, expected)
     path = None if out is None else Path(out) / RESULT
     done = load_points(path, settings) if path is not None else {}
     points, skipped = [], []
@@ -222,7 +224,7 @@ def curve(stages: list[Path], iterations=None, num_envs: int = 1000, device: str
                 continue
             if envs is None:
                 envs = build_envs(ckpt, num_envs, device, seed, floor)
-            result = play_point(ckpt, *envs, steps=steps)
+            result = play_point(ckpt, *envs, steps=steps, expected=expected)
             t = times[stage].get(it, {"wall_s": None, "loop_s": None, "samples": None})
             p = {"pipeline": stage.parent.name, "stage": stage.name, "iteration": it, "checkpoint": key, **t,
                  "floor": envs[0].env.floor.name, **result}
