@@ -33,6 +33,16 @@ def write_stage(folder: Path, rows, num_envs=8, steps=3, checkpoints=()):
     return folder
 
 
+def shipped_stage(folder: Path, rows) -> Path:
+    """A stage folder holding the shipped g1_hard_default weights as model_<iteration>.pt for each row of its log."""
+    folder.mkdir(parents=True)
+    for r in rows:
+        shutil.copyfile(ROOT / "policies" / "g1_hard_default.pt", folder / f"model_{r['iteration']}.pt")
+    shutil.copyfile(ROOT / "policies" / "g1_hard_default.yaml", folder / "config.yaml")
+    (folder / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    return folder
+
+
 def test_process_seconds_add_each_earlier_process_up_to_its_last_iteration():
     # killed after iteration 3 (age 40 s), resumed from model_1.pt: iterations 2-3 again in a second process
     rows = [row(0, 20.0, 1), row(1, 25.0, 2), row(2, 30.0, 3), row(3, 40.0, 4), row(2, 15.0, 1), row(3, 18.0, 2)]
@@ -90,12 +100,8 @@ def test_a_point_stands_only_where_it_meets_every_target():
 def test_the_curve_plays_a_checkpoint_as_play_does_and_resumes(tmp_path, monkeypatch):
     from standup.jobs import play
 
-    stage = tmp_path / "shipped_seed1" / "g1_hard"
-    stage.mkdir(parents=True)
-    for it in (700, 719):  # the same weights twice: a second rollout in the same env sees what the first saw
-        shutil.copyfile(ROOT / "policies" / "g1_hard_default.pt", stage / f"model_{it}.pt")
-    shutil.copyfile(ROOT / "policies" / "g1_hard_default.yaml", stage / "config.yaml")
-    (stage / "metrics.jsonl").write_text(json.dumps(row(700, 290.0, 1)) + "\n" + json.dumps(row(719, 300.0, 2)) + "\n")
+    # the same weights twice: a second rollout in the same env sees what the first saw
+    stage = shipped_stage(tmp_path / "shipped_seed1" / "g1_hard", [row(700, 290.0, 1), row(719, 300.0, 2)])
     out = tmp_path / "curve"
     res = C.curve([stage], num_envs=3, device="cpu", steps=40, out=out, log=None)
     first, p = res["points"]
@@ -124,11 +130,7 @@ def test_the_curve_plays_a_checkpoint_as_play_does_and_resumes(tmp_path, monkeyp
 def test_an_expected_action_curve_plays_as_play_does_and_keeps_its_points_apart(tmp_path):
     from standup.jobs import play
 
-    stage = tmp_path / "shipped_seed1" / "g1_hard"
-    stage.mkdir(parents=True)
-    shutil.copyfile(ROOT / "policies" / "g1_hard_default.pt", stage / "model_719.pt")
-    shutil.copyfile(ROOT / "policies" / "g1_hard_default.yaml", stage / "config.yaml")
-    (stage / "metrics.jsonl").write_text(json.dumps(row(719, 300.0, 1)) + "\n")
+    stage = shipped_stage(tmp_path / "shipped_seed1" / "g1_hard", [row(719, 300.0, 1)])
     out = tmp_path / "curve"
     (p,) = C.curve([stage], num_envs=2, device="cpu", steps=30, out=out, log=None, expected=True)["points"]
     clean = play.run(checkpoint=str(stage / "model_719.pt"), num_envs=1, device="cpu", steps=30, video=False,
@@ -155,11 +157,7 @@ def test_the_tool_writes_table_and_plot_and_names_bad_input(tmp_path):
     p = run(str(stage), "--iterations", "g1_hard:x")
     assert p.returncode != 0 and "'g1_hard:x'" in p.stderr
     # a finished curve: the tool replots it without playing (every point is in the file)
-    stage = tmp_path / "s_seed1" / "g1_hard"
-    stage.mkdir(parents=True)
-    shutil.copyfile(ROOT / "policies" / "g1_hard_default.pt", stage / "model_719.pt")
-    shutil.copyfile(ROOT / "policies" / "g1_hard_default.yaml", stage / "config.yaml")
-    (stage / "metrics.jsonl").write_text(json.dumps(row(719, 300.0, 720)) + "\n")
+    stage = shipped_stage(tmp_path / "s_seed1" / "g1_hard", [row(719, 300.0, 720)])
     out = tmp_path / "curve"
     settings = C.play_settings([stage], 5, 0, None, None, "cpu")
     ckpt = stage / "model_719.pt"
