@@ -12,18 +12,16 @@ import torch
 from standup.torch_math import expected_clipped_gaussian
 
 
-def policy_std(distribution, std_max: float | None = None) -> torch.Tensor:
-    """The action std an rsl_rl GaussianDistribution samples with: its parameter under its ``std_range`` clamp, and
-    under ``std_max`` where given (the ceiling a training with ``agent.std_max`` ended at)."""
+def policy_std(distribution) -> torch.Tensor:
+    """The action std an rsl_rl GaussianDistribution samples with: its parameter under its ``std_range`` clamp
+    (where a training had ``agent.std_max``, ``standup.jobs.std_schedule.set_final_std_max`` puts its last ceiling there)."""
     kind = getattr(distribution, "std_type", None)
     if kind == "scalar":
-        std = distribution.std_param.detach().clamp(*distribution.std_range)
-    elif kind == "log":
-        std = distribution.log_std_param.detach().clamp(*distribution.log_std_range).exp()
-    else:
-        raise TypeError("the expected action needs a Gaussian policy with a state-independent std; got "
-                        f"{type(distribution).__name__}")
-    return std if std_max is None else std.clamp(max=float(std_max))
+        return distribution.std_param.detach().clamp(*distribution.std_range)
+    if kind == "log":
+        return distribution.log_std_param.detach().clamp(*distribution.log_std_range).exp()
+    raise TypeError("the expected action needs a Gaussian policy with a state-independent std; got "
+                    f"{type(distribution).__name__}")
 
 
 class ExpectedAction(torch.nn.Module):

@@ -125,10 +125,10 @@ def export(checkpoint: str | Path | None, out: str | Path | None = None, overrid
     sigma, clip = None, float(spec["action"]["clip"][1])
     if expected:
         from standup.deploy.expected_action import policy_std
-        from standup.jobs.std_schedule import std_ceiling
+        from standup.jobs.std_schedule import set_final_std_max
 
-        ceiling = None if task.agent.std_max is None else std_ceiling(task.agent.std_max, 1.0)
-        sigma = policy_std(actor.distribution, ceiling)
+        set_final_std_max(actor.distribution, task.agent.std_max)  # the std the training ended at, as play.py's
+        sigma = policy_std(actor.distribution)
         spec["network"]["output_meaning"] = ("the expected clipped action E[clip(mu + sigma eps, -clip, clip)] of the "
                                              "Gaussian policy, mu its mean, sigma its std (deterministic)")
         spec["network"]["expected_action"] = {"sigma": [float(v) for v in sigma], "clip": clip}

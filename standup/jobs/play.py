@@ -94,10 +94,10 @@ def load_policy(env, task, saved: dict, expected: bool = False):
     runner = StandUpRunner(env, rsl_rl_cfg(task.agent, env_groups=list(env.observation_manager.groups)), log_dir=None,
                            device=str(env.device))
     runner.load_dict(saved, load_cfg={"actor": True})  # shipped (optimiser-free) files too
-    if task.agent.std_max is not None:  # stochastic=true samples as the training ended: under its last std ceiling
-        from standup.jobs.std_schedule import set_std_max, std_ceiling
+    from standup.jobs.std_schedule import set_final_std_max
 
-        set_std_max(runner.alg.get_policy().distribution, std_ceiling(task.agent.std_max, 1.0))
+    # stochastic=true samples (expected=true averages) as the training ended: under its last std ceiling
+    set_final_std_max(runner.alg.get_policy().distribution, task.agent.std_max)
     inference = runner.get_inference_policy(device=str(env.device))
     if not expected:
         return inference

@@ -39,3 +39,10 @@ def set_std_max(distribution, std_max: float) -> None:
     high = max(float(std_max), low)
     distribution.std_range[1] = high
     distribution.log_std_range[1] = float(np.log(high))
+
+
+def set_final_std_max(distribution, points) -> None:
+    """The ceiling a training with ``agent.std_max = points`` ended at (progress 1), for a policy played or exported
+    after it; nothing where ``points`` is None."""
+    if points is not None:
+        set_std_max(distribution, std_ceiling(points, 1.0))
