@@ -12,6 +12,9 @@
 #                                        HARD_ARGS=env.events.start_frame.params.start_frames=<frames>: hard-stage
 #                                        start frame drawn over the whole motion (the soft stage keeps the first 6)
 #   PLAY_ARGS, STAT_WORLDS               extra play.py overrides; worlds of the noisy evaluation (1000)
+#   EXPECTED=1                           also play the soft stage (deterministic and noisy) with the mean of the
+#                                        executed action, E[clip(mu + sigma eps)] (play.py expected=true), beside
+#                                        the mean action clip(mu): play_g1_soft_expected, stat_g1_soft_expected
 #   STAGES="complete ablation"           which reward(s) to train: complete (g1_*), ablation (tracking only);
 #                                        robust: the g1_robust task in one stage from scratch, 2000 iterations
 #                                        (HARD_ARGS apply), evaluated on the
@@ -125,8 +128,16 @@ if [[ " $STAGES " == *" complete "* ]]; then
   play "$RESULTS/play_g1_soft" checkpoint="$RESULTS/g1_soft" floor=soft label=complete_reward
   play "$RESULTS/stat_g1_soft" checkpoint="$RESULTS/g1_soft" floor=soft num_envs="${STAT_WORLDS:-1000}" noise=train \
     video=false snapshots=0 label=complete_reward_noisy
+  tables+=("$RESULTS/play_g1_soft" "$RESULTS/stat_g1_soft")
+  if [ "${EXPECTED:-0}" = 1 ]; then  # the same two with the mean of the executed (clipped) action (play.py expected=)
+    play "$RESULTS/play_g1_soft_expected" checkpoint="$RESULTS/g1_soft" floor=soft expected=true \
+      label=complete_reward_expected
+    play "$RESULTS/stat_g1_soft_expected" checkpoint="$RESULTS/g1_soft" floor=soft num_envs="${STAT_WORLDS:-1000}" \
+      noise=train expected=true video=false snapshots=0 label=complete_reward_noisy_expected
+    tables+=("$RESULTS/play_g1_soft_expected" "$RESULTS/stat_g1_soft_expected")
+  fi
   play "$RESULTS/play_g1_hard" checkpoint="$RESULTS/g1_hard" floor=hard label=g1_hard_on_hard
-  tables+=("$RESULTS/play_g1_soft" "$RESULTS/stat_g1_soft" "$RESULTS/play_g1_hard")
+  tables+=("$RESULTS/play_g1_hard")
 fi
 if [[ " $STAGES " == *" robust "* || " $STAGES " == *" robust_staged "* ]]; then
   play "$RESULTS/play_robust" checkpoint="$RESULTS/robust" floor=soft label=robust

@@ -90,7 +90,7 @@
 # MPS=auto|on|off (auto): the cells under CUDA MPS where nvidia-cuda-mps-control is on PATH (standup/jobs/mps.py:
 #   side by side, their kernels share the card instead of taking turns; a daemon started here is stopped at the end,
 #   one already running is left alone: for several studies at once, `python -m standup.jobs.mps start` first).
-# RESULTS_ROOT (logs/study), TRAIN_ARGS / PLAY_ARGS / STAT_WORLDS pass through to reproduce.sh; DRY=1 prints
+# RESULTS_ROOT (logs/study), TRAIN_ARGS / PLAY_ARGS / STAT_WORLDS / EXPECTED pass through to reproduce.sh; DRY=1 prints
 # each cell's reproduce.sh command instead of running it.
 set -uo pipefail
 cd "$(dirname "$0")/.."
