@@ -235,3 +235,44 @@ def test_then_is_refused_under_torchrun_before_anything_runs(monkeypatch):
     monkeypatch.setenv("WORLD_SIZE", "2")
     with pytest.raises(ValueError, match="torchrun's ranks"):
         run_stages(compose("config", overrides=["task=g1_hard", "then=g1_soft"]))
+
+
+def test_recipe_sets_its_values_per_task_and_the_command_line_wins():
+    """recipe=fast (tasks/recipes.py): each task's settings of the recipe, the top-level start= included; a key
+    named on the command line keeps its value; recipe=null (the default) is the task's own, the paper's."""
+    from standup.jobs.train import apply_recipe
+
+    def task_of(*overrides):
+        return to_task(apply_recipe(compose("config", overrides=list(overrides)), list(overrides)))
+
+    own = task_of("task=g1_hard")
+    assert (own.agent.num_envs, own.agent.num_steps_per_env, own.agent.max_iterations) == (4096, 24, 720)
+    fast = task_of("task=g1_hard", "recipe=fast")
+    a = fast.agent
+    assert (a.num_envs, a.num_steps_per_env, a.max_iterations, a.init_noise_std) == (8192, 12, 360, 0.8)
+    assert a.sync_free_update is True and a.matmul_precision == "high"
+    assert a.num_envs * a.num_steps_per_env == own.agent.num_envs * own.agent.num_steps_per_env  # same samples
+    assert fast.env.events["start_frame"].params["start_frames"] == -1  # start=curriculum
+    assert fast.env.curriculum["start_state"].params["end"] == 6
+    mine = task_of("task=g1_hard", "recipe=fast", "agent.num_envs=4096", "start=paper")
+    assert mine.agent.num_envs == 4096 and mine.agent.num_steps_per_env == 12  # the command line wins, key by key
+    assert mine.env.events["start_frame"].params["start_frames"] == 6 and "start_state" not in mine.env.curriculum
+    soft = task_of("task=g1_soft", "recipe=fast")  # the soft stage keeps its own iterations and the paper's starts
+    assert (soft.agent.num_envs, soft.agent.max_iterations, soft.agent.init_noise_std) == (8192, 100, 1.0)
+    assert soft.env.events["start_frame"].params["start_frames"] == 6
+    cfg = compose("config", overrides=["task=g1_hard"])
+    assert apply_recipe(cfg, []) is cfg  # recipe=null: nothing changes
+
+
+def test_recipe_errors_name_what_there_is_and_then_carries_it(tmp_path):
+    from standup.jobs.train import apply_recipe, compose_next_stage, next_stage_overrides
+
+    with pytest.raises(ValueError, match=r"recipe='quick': known recipes \['fast'\]"):
+        apply_recipe(compose("config", overrides=["recipe=quick"]), [])
+    with pytest.raises(ValueError, match="has settings for the tasks .*'g1_hard', 'g1_soft'.*not 'g1_robust'"):
+        apply_recipe(compose("config", overrides=["task=g1_robust", "recipe=fast"]), [])
+    first = compose("config", overrides=["task=g1_hard", "recipe=fast", "then=g1_soft"])
+    words = next_stage_overrides(first, tmp_path)
+    assert "recipe=fast" in words  # the next stage trains with the same recipe
+    nxt, words = compose_next_stage(first, tmp_path)
+    assert to_task(apply_recipe(nxt, words)).agent.num_envs == 8192

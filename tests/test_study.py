@@ -140,13 +140,13 @@ def composed_task(overrides: list[str]):
     from hydra.core.global_hydra import GlobalHydra
 
     from standup import tasks
-    from standup.jobs.train import to_task
+    from standup.jobs.train import apply_recipe, to_task
 
     tasks.register_configs()
     GlobalHydra.instance().clear()
     try:
         with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-            return to_task(compose("config", overrides=overrides))
+            return to_task(apply_recipe(compose("config", overrides=overrides), overrides))  # as train.py's run()
     finally:
         GlobalHydra.instance().clear()
 

@@ -111,7 +111,7 @@ def test_soft_finetune_from_the_shipped_policy(tmp_path):
 def test_then_trains_the_next_stage_in_the_same_process_from_the_first_ones_end(tmp_path):
     hard, soft = tmp_path / "hard", tmp_path / "soft"
     t0 = time.time()
-    out = train(*COMMON, "agent.max_iterations=2", "seed=5", f"checkpoint_dir={hard}",
+    out = train(*COMMON, "agent.max_iterations=2", "seed=5", f"checkpoint_dir={hard}", "recipe=fast",
                 f"then='task=g1_soft agent.num_envs=4 agent.num_steps_per_env=6 agent.max_iterations=2 "
                 f"checkpoint_dir={soft}'")
     wall = time.time() - t0
@@ -121,6 +121,11 @@ def test_then_trains_the_next_stage_in_the_same_process_from_the_first_ones_end(
 
     cfg = OmegaConf.load(soft / "config.yaml")  # the first stage's seed carried over; its last checkpoint the start
     assert (cfg.task_name, cfg.seed, cfg.init_checkpoint, cfg.then) == ("g1_soft", 5, str(hard), None)
+    # recipe=fast in both stages' saved configs, as trained: its values where the command line named none
+    first = OmegaConf.load(hard / "config.yaml")
+    assert (first.recipe, cfg.recipe, first.start, cfg.start) == ("fast", "fast", "curriculum", None)
+    assert (first.agent.init_noise_std, first.agent.num_envs, first.agent.max_iterations) == (0.8, 4, 2)
+    assert first.agent.sync_free_update and cfg.agent.sync_free_update and cfg.agent.matmul_precision == "high"
     a = torch.load(hard / "model_1.pt", weights_only=False)["actor_state_dict"]
     b = torch.load(soft / "model_0.pt", weights_only=False)["actor_state_dict"]
     assert float(b["obs_normalizer.count"]) == pytest.approx(float(a["obs_normalizer.count"]) + 24)

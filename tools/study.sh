@@ -57,7 +57,8 @@
 #             actions are clipped to [-1, 1], so past std ~1 the bonus raises the std at little cost to the
 #             return; the shipped policy's action std (mean of 29) rose from 1.06 to 1.89 over its 800 iterations
 #   fast_rsi, fast_ssc, fast_rev  the speed issue's time to standing: the default motion with the hard stage
-#             shortened to FAST_HARD iterations (360, half of g1_hard's; FAST_SOFT, if set, shortens the soft stage too),
+#             shortened to FAST_HARD iterations (default: the fast recipe's, tasks/recipes.py: 360, half of g1_hard's;
+#             FAST_SOFT, if set, shortens the soft stage too),
 #             the hard stage's start frames drawn over the whole motion (start=whole), narrowed from it to the first
 #             6 frames by 70 % of training (start=curriculum), or from its last quarter back to frame 0 (start=reverse);
 #             the soft stage and the evaluations start from the first frames (results: policies/README.md, 2026-12-24)
@@ -66,7 +67,8 @@
 #             WORLDS=8192, which halves the iterations
 #   fast_ssc_8k_sf  fast_ssc_8k with the sync-free PPO update and TF32 matmuls for actor and critic
 #             (agent.sync_free_update=true agent.matmul_precision=high, every stage): the update's two levers of the
-#             README's "Throughput", in a training
+#             README's "Throughput", in a training. It and the cells below are written as recipe=fast
+#             (tasks/recipes.py, which is fast_ssc_8k_sf_std08) with their changes to it
 #   fast_ssc_8k_sf_std08, fast_ssc_8k_sf_ent  fast_ssc_8k_sf with a narrower exploration noise out of the hard stage:
 #             its action std starting at 0.8 (agent.init_noise_std, 1.0 in the tasks: ~0.82 is where g1_hard's 720
 #             iterations end), or its entropy bonus at 0.001 (the soft stage's) instead of 0.003. fast_ssc_8k_sf seed 1
@@ -98,8 +100,9 @@ CELLS=${CELLS:-default ablation paper rsi ssc}
 SEEDS=${SEEDS:-1}
 ROOT=${RESULTS_ROOT:-logs/study}
 CLIP=${CLIP:-clip_bal.npz}
-FAST="agent.max_iterations=${FAST_HARD:-360}" FAST_S="${FAST_SOFT:+agent.max_iterations=$FAST_SOFT}"  # the fast_* cells' stages
-FAST_8K_SF="agent.num_envs=8192 agent.num_steps_per_env=12 agent.sync_free_update=true agent.matmul_precision=high"
+# the fast_* cells' stages: the hard one's iterations those of the fast recipe (tasks/recipes.py) unless FAST_HARD
+FAST_ITERS=$(python -c "import runpy; print(runpy.run_path('tasks/recipes.py')['FAST_HARD']['agent.max_iterations'])") || exit 2
+FAST="agent.max_iterations=${FAST_HARD:-$FAST_ITERS}" FAST_S="${FAST_SOFT:+agent.max_iterations=$FAST_SOFT}"
 mkdir -p "$ROOT"
 SCALE_HARD="" SCALE_SOFT="" SCALE_EVERY="" TAG=""
 if [ -n "${WORLDS:-}" ]; then  # the task configs' worlds, iterations and minibatches, scaled to WORLDS
@@ -145,12 +148,12 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args
     fast_ssc) echo "default|complete|$FAST start=curriculum|$FAST_S|" ;;
     fast_rev) echo "default|complete|$FAST start=reverse|$FAST_S|" ;;
     fast_ssc_8k) echo "default|complete|$FAST start=curriculum|$FAST_S|agent.num_envs=8192 agent.num_steps_per_env=12" ;;
-    fast_ssc_8k_sf) echo "default|complete|$FAST start=curriculum|$FAST_S|$FAST_8K_SF" ;;
-    fast_ssc_8k_sf_std08) echo "default|complete|$FAST start=curriculum agent.init_noise_std=0.8|$FAST_S|$FAST_8K_SF" ;;
-    fast_ssc_8k_sf_ent) echo "default|complete|$FAST start=curriculum agent.entropy_coef=0.001|$FAST_S|$FAST_8K_SF" ;;
-    fast_ssc_8k_sf_std08_cap) echo "default|complete|$FAST start=curriculum agent.init_noise_std=0.8|$FAST_S agent.std_max=[[0.5,1.0],[1.0,0.3]]|$FAST_8K_SF" ;;
-    fast_ssc_8k_sf_std08_s200) echo "default|complete|$FAST start=curriculum agent.init_noise_std=0.8|agent.max_iterations=200|$FAST_8K_SF" ;;
-    fast_ssc_8k_sf_std08_h260s200) echo "default|complete|agent.max_iterations=260 start=curriculum agent.init_noise_std=0.8|agent.max_iterations=200|$FAST_8K_SF" ;;
+    fast_ssc_8k_sf) echo "default|complete|$FAST agent.init_noise_std=1.0|$FAST_S|recipe=fast" ;;
+    fast_ssc_8k_sf_std08) echo "default|complete|$FAST|$FAST_S|recipe=fast" ;;
+    fast_ssc_8k_sf_ent) echo "default|complete|$FAST agent.init_noise_std=1.0 agent.entropy_coef=0.001|$FAST_S|recipe=fast" ;;
+    fast_ssc_8k_sf_std08_cap) echo "default|complete|$FAST|$FAST_S agent.std_max=[[0.5,1.0],[1.0,0.3]]|recipe=fast" ;;
+    fast_ssc_8k_sf_std08_s200) echo "default|complete|$FAST|agent.max_iterations=200|recipe=fast" ;;
+    fast_ssc_8k_sf_std08_h260s200) echo "default|complete|agent.max_iterations=260|agent.max_iterations=200|recipe=fast" ;;
     *) echo "[study] unknown cell '$1' (known: $KNOWN)" >&2
        return 2 ;;
   esac
@@ -179,7 +182,7 @@ for c in $CELLS; do
   IFS='|' read -r motion stages hard soft every <<< "$spec"
   # the scaled settings first, so that a cell's own setting of the same key (e.g. mb48's minibatches) wins
   hard="${SCALE_HARD:+$SCALE_HARD }$hard"; soft="${SCALE_SOFT:+$SCALE_SOFT }$soft"; every="${SCALE_EVERY:+$SCALE_EVERY }$every"
-  hard=${hard% }; soft=${soft% }; every=${every% }
+  hard=${hard% }; soft=${soft% }; every=${every% }; hard=${hard# }; soft=${soft# }; every=${every# }
   for s in $SEEDS; do
     out="$ROOT/${c}${TAG}_seed$s"
     if [ -n "${DRY:-}" ]; then

@@ -47,6 +47,28 @@ def to_task(cfg: DictConfig) -> TaskCfg:
     return task
 
 
+def override_keys(overrides: list[str]) -> set[str]:
+    """The dotted keys that command-line overrides set (``agent.num_envs=4096`` -> ``agent.num_envs``)."""
+    return {o.lstrip("+~").split("=", 1)[0] for o in overrides if "=" in o}
+
+
+def apply_recipe(cfg: DictConfig, overrides: list[str]) -> DictConfig:
+    """``cfg`` with the settings of its top-level ``recipe`` (``tasks/recipes.py``) for its task, except those of
+    the keys ``overrides`` set (the command line wins); ``cfg`` itself when ``recipe`` is null. A resumed run keeps
+    its saved config's values (:func:`run` applies a recipe only when a run starts)."""
+    name = cfg.get("recipe")
+    if name in (None, "", "none", "null"):
+        return cfg
+    from standup.tasks.recipes import recipe_overrides
+
+    mine = override_keys(overrides)
+    out = cfg.copy()
+    for key, value in recipe_overrides(str(name), str(cfg.task_name)).items():
+        if key not in mine:
+            OmegaConf.update(out, key, value, merge=False)
+    return out
+
+
 def apply_start(task: TaskCfg, start) -> None:
     """Where episodes begin (top-level ``start=``): a name of ``tasks/mdp_tables.py START_STATES``, or a mapping
     with its ``name`` and the option's parameters, e.g. ``start={name:curriculum,until:0.5}``."""
@@ -171,6 +193,8 @@ def run(cfg: DictConfig, context: tuple[list[str], str | None] | None = None,
     overrides, hydra_dir = hydra_context() if context is None else context
     if cfg.get("resume"):
         cfg = resumed_config(cfg, Path(cfg.resume), overrides)
+    else:
+        cfg = apply_recipe(cfg, overrides)
     task = to_task(cfg)
     validate(task)
     agent = task.agent
@@ -241,9 +265,10 @@ def run(cfg: DictConfig, context: tuple[list[str], str | None] | None = None,
     return log_dir
 
 
-# What a next stage (then=) takes from the stage before it unless it names them itself: the demonstration, the seed and
-# where and how it runs. Everything else (iterations, worlds, start states, ...) is the next task's own or its overrides.
-INHERITED = ("motion", "seed", "device", "logger", "wandb_project")
+# What a next stage (then=) takes from the stage before it unless it names them itself: the demonstration, the seed,
+# where and how it runs, and the recipe. Everything else (iterations, worlds, start states, ...) is the next task's own,
+# its recipe's settings for it, or its overrides.
+INHERITED = ("motion", "seed", "device", "logger", "wandb_project", "recipe")
 
 
 def next_stage_overrides(cfg: DictConfig, first_dir: Path | None) -> list[str]:
@@ -294,8 +319,8 @@ def run_stages(cfg: DictConfig) -> list[Path]:
         raise ValueError("then= trains the next stage in the same process, which torchrun's ranks do not: run the "
                          "stages as two commands (init_checkpoint=<the first stage's folder>)")
     this = resumed_config(cfg, Path(cfg.resume), hydra_context()[0]) if cfg.get("resume") else cfg
-    nxt, _ = compose_next_stage(this, None)
-    validate(to_task(nxt))  # an error in the next stage's settings or folder is named now, not after the first stage
+    nxt, words = compose_next_stage(this, None)
+    validate(to_task(apply_recipe(nxt, words)))  # an error in the next stage's settings or folder is named now, not after the first stage
     if nxt.get("checkpoint_dir"):
         check_free(Path(nxt.checkpoint_dir))
     first = run(cfg)
