@@ -11,6 +11,14 @@ from standup.paths import SHARED_REFERENCE  # noqa: E402
 BONES_CSV = SHARED_REFERENCE / "stand_up_lying_R_002__A475_new.csv"
 
 
+@pytest.fixture(autouse=True)
+def _seeded_torch():
+    """Every test starts from the same torch seed, so a draw that passes once passes on every run (CI included)."""
+    import torch
+
+    torch.manual_seed(0)
+
+
 @pytest.fixture(scope="session")
 def model():
     """The project's G1 on the default floor (plain MuJoCo)."""

@@ -235,8 +235,9 @@ def test_start_state_curriculum_holds_the_whole_motion_before_it_anneals():
 def test_reverse_start_curriculum_moves_the_first_start_frame_from_late_to_zero():
     """1001 reference frames, begin=0.75, hold=0.2, until=0.7: starts from frame 750 on up to progress 0.2,
     from 375 on at 0.45 (halfway), from frame 0 (the whole reference) at 0.7 and after; the reset event then
-    draws every start frame in [first_frame, 1000]."""
-    n = 4096
+    draws every start frame in [first_frame, 1000], both ends included. 16384 draws miss frame 1000 of 1001 with
+    probability (1000/1001)^16384 < 1e-7 (4096 draws missed it about one run in 30); conftest seeds torch besides."""
+    n = 16384
     env = event_env({"start_frame": EventTermCfg("reset_to_reference", {"start_frames": -1, "first_frame": 0})}, n=n,
                     motion_qpos=torch.arange(1001.0)[:, None].repeat(1, 36), motion_qvel=torch.zeros(1001, 36),
                     start_frame=torch.zeros(n, dtype=torch.long), reset_qpos=torch.zeros(n, 36),
@@ -247,7 +248,7 @@ def test_reverse_start_curriculum_moves_the_first_start_frame_from_late_to_zero(
         params = env.event_manager.get_term_cfg("start_frame").params
         assert params == {"start_frames": -1, "first_frame": expect}
         events.reset_to_reference(env, torch.ones(n, dtype=torch.bool), **params)
-        assert int(env.start_frame.min()) >= expect and int(env.start_frame.max()) == 1000
+        assert int(env.start_frame.min()) == expect and int(env.start_frame.max()) == 1000
         assert torch.equal(env.reset_qpos[:, 0], env.start_frame.float())  # the drawn frame's pose
     with pytest.raises(ValueError, match="begin=1.0 must be a fraction"):
         curriculum.anneal_first_frame(env, begin=1.0, until=0.7)
