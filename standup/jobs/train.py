@@ -187,7 +187,9 @@ def started(what: str, since: str = "the process started") -> None:
 def run(cfg: DictConfig, context: tuple[list[str], str | None] | None = None,
         since: str = "the process started") -> Path:
     """Train from a composed config (tools/train.py) or one built with OmegaConf (a notebook: no Hydra).
-    ``context``: (command-line overrides, Hydra's run folder), by default Hydra's (:func:`hydra_context`)."""
+    ``context``: (command-line overrides, Hydra's run folder), by default Hydra's (:func:`hydra_context`). Without
+    Hydra, the overrides name the keys that win over a ``recipe`` (:func:`apply_recipe`): ``run(cfg)`` alone applies
+    every key of the recipe over ``cfg``'s."""
     from standup.envs.standup_env import StandUpEnv
 
     overrides, hydra_dir = hydra_context() if context is None else context
