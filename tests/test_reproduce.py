@@ -54,11 +54,12 @@ def test_runs_warm_started_then_a_second_call_skips_everything(tmp_path):
              for st in ("g1_hard", "g1_soft")}
     assert start == {"g1_hard": 5, "g1_soft": 6}, start  # HARD_ARGS reached the hard stage, not the soft one
     assert not (tmp_path / "exported_out").exists()  # RESULTS, not the environment's OUT
-    actions = {d: json.loads((out / d / "metrics.json").read_text())["actions"]
-               for d in ("play_g1_soft", "play_g1_hard", "stat_g1_soft", "play_g1_soft_expected", "stat_g1_soft_expected")}
+    plays = ("play_g1_soft", "play_g1_hard", "stat_g1_soft", "play_g1_soft_expected", "stat_g1_soft_expected")
+    actions = {d: json.loads((out / d / "metrics.json").read_text())["actions"] for d in plays}
     # EXPECTED=1: the soft stage also with the executed action's mean, beside (not instead of) the mean action
-    assert actions == {"play_g1_soft": "deterministic", "play_g1_hard": "deterministic", "stat_g1_soft": "deterministic",
-                       "play_g1_soft_expected": "expected", "stat_g1_soft_expected": "expected"}, actions
+    assert actions == {"play_g1_soft": "deterministic", "play_g1_hard": "deterministic",
+                       "stat_g1_soft": "deterministic", "play_g1_soft_expected": "expected",
+                       "stat_g1_soft_expected": "expected"}, actions
     assert json.loads((out / "stat_g1_soft_expected" / "metrics.json").read_text())["num_worlds"] == 2  # STAT_WORLDS
     table = (out / "table.md").read_text()
     assert "complete_reward" in table and "Paper" in table and "complete_reward_noisy_expected" in table

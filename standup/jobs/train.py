@@ -322,7 +322,8 @@ def run_stages(cfg: DictConfig) -> list[Path]:
                          "stages as two commands (init_checkpoint=<the first stage's folder>)")
     this = resumed_config(cfg, Path(cfg.resume), hydra_context()[0]) if cfg.get("resume") else cfg
     nxt, words = compose_next_stage(this, None)
-    validate(to_task(apply_recipe(nxt, words)))  # an error in the next stage's settings or folder is named now, not after the first stage
+    # an error in the next stage's settings (its recipe's included) or folder is named now, not after the first stage
+    validate(to_task(apply_recipe(nxt, words)))
     if nxt.get("checkpoint_dir"):
         check_free(Path(nxt.checkpoint_dir))
     first = run(cfg)
