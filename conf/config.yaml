@@ -15,7 +15,7 @@ start: null              # null: the task's start states; paper (first 6 frames)
                          # tasks/mdp_tables.py START_STATES;
                          # with parameters: start={name:curriculum,until:0.5}
 recipe: null             # null: the tasks' own settings (the paper's protocol); fast: tasks/recipes.py RECIPES
-                         # (8192 worlds x 12 steps, a 360-iteration hard stage, ...); a key named here wins over it
+                         # (8192 worlds x 12 steps, 260 hard + 200 soft iterations, ...); a key named here wins over it
 device: auto             # auto | cpu | cuda | cuda:N
 seed: 1
 logger: tensorboard      # tensorboard | wandb (offline works: WANDB_MODE=offline) | jsonl

@@ -249,7 +249,7 @@ def test_recipe_sets_its_values_per_task_and_the_command_line_wins():
     assert (own.agent.num_envs, own.agent.num_steps_per_env, own.agent.max_iterations) == (4096, 24, 720)
     fast = task_of("task=g1_hard", "recipe=fast")
     a = fast.agent
-    assert (a.num_envs, a.num_steps_per_env, a.max_iterations, a.init_noise_std) == (8192, 12, 360, 0.8)
+    assert (a.num_envs, a.num_steps_per_env, a.max_iterations, a.init_noise_std) == (8192, 12, 260, 0.8)
     assert a.sync_free_update is True and a.matmul_precision == "high"
     assert a.num_envs * a.num_steps_per_env == own.agent.num_envs * own.agent.num_steps_per_env  # same samples
     assert fast.env.events["start_frame"].params["start_frames"] == -1  # start=curriculum
@@ -257,8 +257,9 @@ def test_recipe_sets_its_values_per_task_and_the_command_line_wins():
     mine = task_of("task=g1_hard", "recipe=fast", "agent.num_envs=4096", "start=paper")
     assert mine.agent.num_envs == 4096 and mine.agent.num_steps_per_env == 12  # the command line wins, key by key
     assert mine.env.events["start_frame"].params["start_frames"] == 6 and "start_state" not in mine.env.curriculum
-    soft = task_of("task=g1_soft", "recipe=fast")  # the soft stage keeps its own iterations and the paper's starts
-    assert (soft.agent.num_envs, soft.agent.max_iterations, soft.agent.init_noise_std) == (8192, 100, 1.0)
+    soft = task_of("task=g1_soft", "recipe=fast")  # 200 iterations (the task's 100), the paper's starts and std
+    assert (soft.agent.num_envs, soft.agent.max_iterations, soft.agent.init_noise_std) == (8192, 200, 1.0)
+    assert to_task(compose("config", overrides=["task=g1_soft"])).agent.max_iterations == 100
     assert soft.env.events["start_frame"].params["start_frames"] == 6
     cfg = compose("config", overrides=["task=g1_hard"])
     assert apply_recipe(cfg, []) is cfg  # recipe=null: nothing changes
@@ -275,4 +276,5 @@ def test_recipe_errors_name_what_there_is_and_then_carries_it(tmp_path):
     words = next_stage_overrides(first, tmp_path)
     assert "recipe=fast" in words  # the next stage trains with the same recipe
     nxt, words = compose_next_stage(first, tmp_path)
-    assert to_task(apply_recipe(nxt, words)).agent.num_envs == 8192
+    second = to_task(apply_recipe(nxt, words)).agent  # the recipe's soft stage: its worlds and its 200 iterations
+    assert (second.num_envs, second.max_iterations) == (8192, 200)

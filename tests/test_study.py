@@ -108,10 +108,13 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
                                            ("fast_ssc_8k_sf_ent", 1.0, 0.001, (360, 100)),  # the hard stage's noise only
                                            ("fast_ssc_8k_sf_std08_s200", 0.8, 0.003, (360, 200)),  # a longer soft stage
                                            ("fast_ssc_8k_sf_std08_h260s200", 0.8, 0.003, (260, 200)),
-                                           ("fast_ssc_8k_sf_std08_cap", 0.8, 0.003, (360, 100))):
+                                           ("fast_ssc_8k_sf_std08_cap", 0.8, 0.003, (360, 100)),
+                                           ("fast", 0.8, 0.003, (260, 200)),  # the recipe as it is now
+                                           ("fast_clip", 0.8, 0.003, (260, 200))):  # and on the clip
         line = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS=cell, SEEDS="1", FAST_SOFT="40"),
                               capture_output=True, text=True, timeout=60, check=True).stdout
-        if iterations[1] == 100:  # FAST_SOFT shortens the soft stage of the cells that keep the task's
+        assert line.strip().endswith(f"reproduce.sh {clip}" if cell == "fast_clip" else "reproduce.sh default"), cell
+        if iterations[1] == 100:  # FAST_SOFT shortens the soft stage of the cells that keep the task's (not fast's)
             iterations = (iterations[0], 40)
         every = line.split('TRAIN_ARGS="')[1].split('"')[0].split()[2:]
         hard = composed_task(["task=g1_hard", *line.split('HARD_ARGS="')[1].split('"')[0].split(), *every])
@@ -126,6 +129,12 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
         for task in (hard, soft):
             assert (task.agent.num_envs, task.agent.num_steps_per_env, task.agent.sync_free_update,
                     task.agent.matmul_precision) == (8192, 12, True, "high"), cell
+    studied = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="fast_ssc_8k_sf_std08", SEEDS="1"),
+                             capture_output=True, text=True, timeout=60, check=True).stdout  # no FAST_SOFT: 360 + 100
+    every = studied.split('TRAIN_ARGS="')[1].split('"')[0].split()[2:]
+    soft = composed_task(["task=g1_soft", *studied.split('SOFT_ARGS="')[1].split('"')[0].split(), *every])
+    hard = composed_task(["task=g1_hard", *studied.split('HARD_ARGS="')[1].split('"')[0].split(), *every])
+    assert (hard.agent.max_iterations, soft.agent.max_iterations) == (360, 100)  # as studied, not the recipe's 260 + 200
     scaled = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="robust_staged", WORLDS="8192"),
                             capture_output=True, text=True, timeout=60)  # WORLDS scales g1_hard/g1_soft only
     assert scaled.returncode == 2 and "run it without WORLDS" in scaled.stderr and not scaled.stdout

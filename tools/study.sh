@@ -57,8 +57,8 @@
 #             actions are clipped to [-1, 1], so past std ~1 the bonus raises the std at little cost to the
 #             return; the shipped policy's action std (mean of 29) rose from 1.06 to 1.89 over its 800 iterations
 #   fast_rsi, fast_ssc, fast_rev  the speed issue's time to standing: the default motion with the hard stage
-#             shortened to FAST_HARD iterations (default: the fast recipe's, tasks/recipes.py: 360, half of g1_hard's;
-#             FAST_SOFT, if set, shortens the soft stage too),
+#             shortened to FAST_HARD iterations (default 360, half of g1_hard's; FAST_SOFT, if set, shortens the
+#             soft stage's 100 too),
 #             the hard stage's start frames drawn over the whole motion (start=whole), narrowed from it to the first
 #             6 frames by 70 % of training (start=curriculum), or from its last quarter back to frame 0 (start=reverse);
 #             the soft stage and the evaluations start from the first frames (results: policies/README.md, 2026-12-24)
@@ -68,7 +68,7 @@
 #   fast_ssc_8k_sf  fast_ssc_8k with the sync-free PPO update and TF32 matmuls for actor and critic
 #             (agent.sync_free_update=true agent.matmul_precision=high, every stage): the update's two levers of the
 #             README's "Throughput", in a training. It and the cells below are written as recipe=fast
-#             (tasks/recipes.py, which is fast_ssc_8k_sf_std08) with their changes to it
+#             (tasks/recipes.py) with their changes to it, each stage's iterations named (the recipe's changed since)
 #   fast_ssc_8k_sf_std08, fast_ssc_8k_sf_ent  fast_ssc_8k_sf with a narrower exploration noise out of the hard stage:
 #             its action std starting at 0.8 (agent.init_noise_std, 1.0 in the tasks: ~0.82 is where g1_hard's 720
 #             iterations end), or its entropy bonus at 0.001 (the soft stage's) instead of 0.003. fast_ssc_8k_sf seed 1
@@ -83,6 +83,9 @@
 #   fast_ssc_8k_sf_std08_cap  fast_ssc_8k_sf_std08 with a ceiling on the soft stage's action std (agent.std_max:
 #             1.0 until half-way, then down to 0.3 at its end; standup/jobs/std_schedule.py): the two fast soft
 #             policies that fell with the mean action stood with sampled ones (63 of 64, 32 of 32 worlds)
+#   fast      recipe=fast as tasks/recipes.py has it now, nothing else (since 2026-12-24, thirty-sixth session:
+#             fast_ssc_8k_sf_std08_h260s200, which stood in both seeds; FAST_HARD and FAST_SOFT do not change it)
+#   fast_clip the same recipe on the clip (CLIP): the human-demonstration issue asks for one default for both
 #   roll      the second shipped motion (motions/roll_standup.csv: roll onto the front, hands and knees, rise), the
 #             paper's protocol like default; the issue asks for it trained the same way and shipped if it stands
 # WORLDS=N (the tasks' num_envs: 4096) trains every stage at N worlds with the same samples and the same
@@ -100,9 +103,9 @@ CELLS=${CELLS:-default ablation paper rsi ssc}
 SEEDS=${SEEDS:-1}
 ROOT=${RESULTS_ROOT:-logs/study}
 CLIP=${CLIP:-clip_bal.npz}
-# the fast_* cells' stages: the hard one's iterations those of the fast recipe (tasks/recipes.py) unless FAST_HARD
-FAST_ITERS=$(python -c "import runpy; print(runpy.run_path('tasks/recipes.py')['FAST_HARD']['agent.max_iterations'])") || exit 2
-FAST="agent.max_iterations=${FAST_HARD:-$FAST_ITERS}" FAST_S="${FAST_SOFT:+agent.max_iterations=$FAST_SOFT}"
+# the fast_* cells' stages as they were studied (2026-12-24): a hard stage of 360 iterations unless FAST_HARD, the
+# soft stage's own 100 unless FAST_SOFT; the fast recipe (tasks/recipes.py) has since changed its own (cell fast)
+FAST="agent.max_iterations=${FAST_HARD:-360}" FAST_S="agent.max_iterations=${FAST_SOFT:-100}"
 mkdir -p "$ROOT"
 SCALE_HARD="" SCALE_SOFT="" SCALE_EVERY="" TAG=""
 if [ -n "${WORLDS:-}" ]; then  # the task configs' worlds, iterations and minibatches, scaled to WORLDS
@@ -119,7 +122,7 @@ PY
 ) || exit 2
   SCALE_EVERY=${SCALE_EVERY//,/ }; TAG="_w$WORLDS"
 fi
-KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust robust_staged robust_push robust_push_wide robust_hist robust_hist_only robust_ent fast_rsi fast_ssc fast_rev fast_ssc_8k fast_ssc_8k_sf fast_ssc_8k_sf_std08 fast_ssc_8k_sf_ent fast_ssc_8k_sf_std08_s200 fast_ssc_8k_sf_std08_h260s200 fast_ssc_8k_sf_std08_cap"  # the cells below
+KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust robust_staged robust_push robust_push_wide robust_hist robust_hist_only robust_ent fast_rsi fast_ssc fast_rev fast_ssc_8k fast_ssc_8k_sf fast_ssc_8k_sf_std08 fast_ssc_8k_sf_ent fast_ssc_8k_sf_std08_s200 fast_ssc_8k_sf_std08_h260s200 fast_ssc_8k_sf_std08_cap fast fast_clip"  # the cells below
 cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args>|<every-stage args>"
   case $1 in
     default)  echo "default|complete|||" ;;
@@ -154,6 +157,8 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args
     fast_ssc_8k_sf_std08_cap) echo "default|complete|$FAST|$FAST_S agent.std_max=[[0.5,1.0],[1.0,0.3]]|recipe=fast" ;;
     fast_ssc_8k_sf_std08_s200) echo "default|complete|$FAST|agent.max_iterations=200|recipe=fast" ;;
     fast_ssc_8k_sf_std08_h260s200) echo "default|complete|agent.max_iterations=260|agent.max_iterations=200|recipe=fast" ;;
+    fast)     echo "default|complete|||recipe=fast" ;;
+    fast_clip) echo "$CLIP|complete|||recipe=fast" ;;
     *) echo "[study] unknown cell '$1' (known: $KNOWN)" >&2
        return 2 ;;
   esac
