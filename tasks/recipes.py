@@ -4,8 +4,8 @@ as they are: the paper's protocol. Each recipe gives, per task, the overrides it
 composed config (``agent.*``, ``env.*``, the top-level ``start``); an override on the command line wins over the
 recipe's value of the same key. The recipe is applied when a run starts (``standup.jobs.train.apply_recipe``), so
 the run's saved ``config.yaml`` holds the values it trained with, and ``then=`` passes the recipe on to the next
-stage. What each recipe measured: ``policies/README.md`` (the ``fast_ssc_8k_sf_std08_h260s200`` study cell, and
-``fast``, are ``fast``).
+stage. What each recipe measured: ``policies/README.md`` (the study cells ``fast_ssc_8k_sf_std08_h260s200`` and
+``fast`` train ``fast``).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from __future__ import annotations
 # minibatches as the tasks' 4096 x 24, with twice the worlds stepped at once), the sync-free PPO update and TF32
 # matmuls for actor and critic; the hard stage shortened to 260 of its 720 iterations, its start frames drawn over
 # the whole motion and narrowed to the paper's first 6 by 70 % of training, its action std starting at 0.8; the soft
-# stage lengthened to 200 of its 100 iterations (the study cell fast_ssc_8k_sf_std08_h260s200: both seeds stood on
+# stage lengthened from its 100 iterations to 200 (the study cell fast_ssc_8k_sf_std08_h260s200: both seeds stood on
 # soft, 1000 of 1000 noisy worlds each, where 360 + 100 stood in one seed of two; policies/README.md, 2026-12-24).
 FAST_EVERY_STAGE = {
     "agent.num_envs": 8192,
