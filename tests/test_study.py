@@ -67,7 +67,7 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
     for cell, history in (("robust_push_wide", 1), ("robust_hist", 5)):  # their robust-stage overrides compose
         line = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS=cell, SEEDS="1"),
                               capture_output=True, text=True, timeout=60, check=True).stdout
-        task = composed_task(["task=g1_robust", *line.split('SOFT_ARGS="')[1].split('"')[0].split()])
+        task = composed_task(["task=g1_robust", *cell_args(line, "SOFT_ARGS")])
         push, widen = task.env.events["push"].params, task.env.curriculum["push"].params
         assert (list(push["speed_range"]), list(push["phase_range"])) == ([0.0, 0.75], [0.2, 1.0]), cell
         assert (list(widen["end"]), widen["until"]) == ([0.0, 0.75], 0.5), cell
@@ -76,7 +76,7 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
     for cell, history, entropy in (("robust_hist_only", 5, shipped.agent.entropy_coef), ("robust_ent", 1, 0.001)):
         line = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS=cell, SEEDS="1"),
                               capture_output=True, text=True, timeout=60, check=True).stdout
-        task = composed_task(["task=g1_robust", *line.split('SOFT_ARGS="')[1].split('"')[0].split()])
+        task = composed_task(["task=g1_robust", *cell_args(line, "SOFT_ARGS")])
         assert task.env.events["push"].params == shipped.env.events["push"].params, cell  # the task's own pushes
         assert task.env.observations["policy"].history == history and task.agent.entropy_coef == entropy, cell
     assert shipped.agent.entropy_coef == 0.003  # robust_ent changes it
@@ -90,9 +90,7 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
         line = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=fast, capture_output=True, text=True,
                               timeout=60, check=True).stdout
         assert line.strip().endswith("reproduce.sh default") and 'STAGES="complete"' in line, cell
-        every = line.split('TRAIN_ARGS="')[1].split('"')[0].split()[2:]  # after seed= and logger=
-        hard = composed_task(["task=g1_hard", *line.split('HARD_ARGS="')[1].split('"')[0].split(), *every])
-        soft = composed_task(["task=g1_soft", *line.split('SOFT_ARGS="')[1].split('"')[0].split(), *every])
+        hard, soft = cell_stages(line)
         assert (hard.agent.max_iterations, soft.agent.max_iterations) == (240, soft_its or paper_soft.agent.max_iterations), cell
         assert hard.env.events["start_frame"].params["start_frames"] == frames, cell
         start = hard.env.curriculum.get("start_state")
@@ -116,9 +114,7 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
         assert line.strip().endswith(f"reproduce.sh {clip}" if cell == "fast_clip" else "reproduce.sh default"), cell
         if iterations[1] == 100:  # FAST_SOFT shortens the soft stage of the cells that keep the task's (not fast's)
             iterations = (iterations[0], 40)
-        every = line.split('TRAIN_ARGS="')[1].split('"')[0].split()[2:]
-        hard = composed_task(["task=g1_hard", *line.split('HARD_ARGS="')[1].split('"')[0].split(), *every])
-        soft = composed_task(["task=g1_soft", *line.split('SOFT_ARGS="')[1].split('"')[0].split(), *every])
+        hard, soft = cell_stages(line)
         assert (hard.agent.init_noise_std, hard.agent.entropy_coef) == (std, entropy), cell
         assert (paper_hard.agent.init_noise_std, paper_hard.agent.entropy_coef) == (1.0, 0.003)  # the cells change it
         assert soft.agent.entropy_coef == paper_soft.agent.entropy_coef == 0.001, cell  # the soft stage: the paper's
@@ -131,9 +127,7 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
                     task.agent.matmul_precision) == (8192, 12, True, "high"), cell
     studied = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="fast_ssc_8k_sf_std08", SEEDS="1"),
                              capture_output=True, text=True, timeout=60, check=True).stdout  # no FAST_SOFT: 360 + 100
-    every = studied.split('TRAIN_ARGS="')[1].split('"')[0].split()[2:]
-    soft = composed_task(["task=g1_soft", *studied.split('SOFT_ARGS="')[1].split('"')[0].split(), *every])
-    hard = composed_task(["task=g1_hard", *studied.split('HARD_ARGS="')[1].split('"')[0].split(), *every])
+    hard, soft = cell_stages(studied)
     assert (hard.agent.max_iterations, soft.agent.max_iterations) == (360, 100)  # as studied, not the recipe's 260 + 200
     scaled = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="robust_staged", WORLDS="8192"),
                             capture_output=True, text=True, timeout=60)  # WORLDS scales g1_hard/g1_soft only
@@ -141,6 +135,19 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
     missing = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="paper", CLIP="/no/clip.npz"),
                              capture_output=True, text=True, timeout=60)
     assert missing.returncode == 2 and "not found" in missing.stderr
+
+
+def cell_args(line: str, name: str) -> list[str]:
+    """The overrides of one of a DRY=1 line's variables (HARD_ARGS, SOFT_ARGS, TRAIN_ARGS)."""
+    return line.split(f'{name}="')[1].split('"')[0].split()
+
+
+def cell_stages(line: str):
+    """The hard and soft tasks a DRY=1 line of tools/study.sh trains: each stage's own overrides, then every stage's
+    (TRAIN_ARGS after its seed= and logger=)."""
+    every = cell_args(line, "TRAIN_ARGS")[2:]
+    return (composed_task(["task=g1_hard", *cell_args(line, "HARD_ARGS"), *every]),
+            composed_task(["task=g1_soft", *cell_args(line, "SOFT_ARGS"), *every]))
 
 
 def composed_task(overrides: list[str]):
