@@ -111,10 +111,12 @@ def test_bench_prints_the_training_split_adding_up_to_the_iteration_and_the_rati
     assert ratio, out
     pol, phys, raw, x = (float(g.replace(",", "")) for g in ratio.groups())
     assert phys == pytest.approx(8 * pol, abs=8) and x == pytest.approx(phys / raw, abs=0.01)
-    own = re.search(r"raw from the training's own states \(.*, ([\d.]+) contacts a world\): ([\d,]+) phys steps/s = "
-                    r"([\d.]+)x", out)
+    own = re.search(r"raw from the training's own states \(.*, ([\d.]+) contacts a world, at most (\d+) of its (\d+) "
+                    r"constraint rows\): ([\d,]+) phys steps/s = ([\d.]+)x", out)
     assert own, out
-    assert float(own.group(3)) == pytest.approx(phys / float(own.group(2).replace(",", "")), abs=0.01)
+    assert 4 * float(own.group(1)) <= int(own.group(2)) <= int(own.group(3)) == 400  # 4 rows a contact; SimCfg.njmax
+    own = re.search(r"\): ([\d,]+) phys steps/s = ([\d.]+)x$", own.group(0))
+    assert float(own.group(2)) == pytest.approx(phys / float(own.group(1).replace(",", "")), abs=0.01)
 
     profiled = float(re.search(r"profiled ([\d.]+) ms", out).group(1))
     rows = {}
@@ -181,10 +183,36 @@ def test_raw_physics_steps_from_the_states_it_is_given():
     bench = load_bench()
     m = scene.build_model(floor.preset("hard"))
     q = torch.tensor(bench.lying_states(m, 2, noise=0.0), dtype=torch.float32)  # the keyframe: no self-contact
-    _, lying, _ = bench.bench_raw(m, 2, 5, "cpu", states=(q, torch.zeros(2, m.nv), q[:, 7:]))  # settled: 11
+    _, lying, lying_most, lying_rows = bench.bench_raw(m, 2, 5, "cpu", states=(q, torch.zeros(2, m.nv), q[:, 7:]))
     q[:, 2] += 1.0
-    _, flying, most = bench.bench_raw(m, 2, 5, "cpu", states=(q, torch.zeros(2, m.nv), q[:, 7:]))
-    assert lying >= 8 and flying == 0 and most == 0
+    _, flying, most, flying_rows = bench.bench_raw(m, 2, 5, "cpu", states=(q, torch.zeros(2, m.nv), q[:, 7:]))
+    assert lying >= 8 and flying == 0 and most == 0  # settled lying: 11 contacts
+    # a pyramidal condim-3 contact takes 4 constraint rows; in the air only joint limits are left
+    assert lying_rows >= 4 * lying_most and flying_rows < lying_rows
+
+
+def test_raw_physics_with_too_few_constraint_rows_is_an_error_not_a_rate():
+    """--njmax: a row count the lying robot overflows raises (the solver dropped rows), and the table says so."""
+    from standup.sim import floor, scene
+    from standup.sim.warp_sim import ContactOverflowError
+
+    bench = load_bench()
+    m = scene.build_model(floor.preset("hard"))
+    with pytest.raises(ContactOverflowError, match="NEFC"):  # 32 rows hold qpos0's 29, not the settled lying
+        bench.bench_raw(m, 2, 2, "cpu", njmax=32)
+    with pytest.raises(ContactOverflowError, match="njmax must be >= 29.*njmax=8: raise sim.nconmax / sim.njmax"):
+        bench.bench_raw(m, 2, 2, "cpu", njmax=8)  # below qpos0's own rows: refused when the data is made
+    table = bench.raw_env_table([("hard", 2, 8, None, None, None, None, None, None, None, 30000.0),
+                                 ("hard", 2, 400, 950.0, 110.0, 0.93, 11.0, 12, 52, float("nan"), 30000.0)])
+    assert "| hard | 2 | 8 | overflow | | | | | > 8 | | 30,000 |" in table
+    assert "| hard | 2 | 400 | 950 | 110 | 880 | 0.93 | 11.0 / 12 | 52 | nan | 30,000 |" in table
+
+
+def test_bench_refuses_an_njmax_the_env_would_refuse(capsys):
+    bench = load_bench()
+    with pytest.raises(SystemExit):
+        bench.main(["--worlds", "4", "--njmax", "400", "64", "--train-iters", "0", "--device", "cpu"])
+    assert "--njmax 64: the env refuses fewer than 128 constraint rows a world" in capsys.readouterr().err
 
 
 def test_largest_fit_doubles_then_bisects_between_the_last_fit_and_the_first_failure():
@@ -203,7 +231,7 @@ def test_largest_fit_doubles_then_bisects_between_the_last_fit_and_the_first_fai
     assert bench.largest_fit(lambda n: False, 4, 16, refine=2) == (None, [4])
 
 
-def test_scale_report_tells_out_of_memory_from_other_failures(monkeypatch):
+def test_scale_report_tells_out_of_memory_from_other_failures(monkeypatch, capsys):
     """--scale: a child that runs out of memory ends the doubling; one that fails otherwise is an error."""
     import json
 
@@ -221,6 +249,8 @@ def test_scale_report_tells_out_of_memory_from_other_failures(monkeypatch):
     assert "| 16 | yes | 16,000 | 24 | 2.0 | 1.0 |" in report and "| 32 | no: out of memory |" in report
     assert "| 24 | yes |" in report  # the bisection step between 16 and 32
     assert "Largest world count that trained: 24 (the search stopped at an out-of-memory count)." in report
+    # each count's progress line has its memory too: a search cut by a timeout prints no table
+    assert "  scale 16: fits, 16,000 policy steps/s, 2.0 GiB in use (torch peak 1.0 GiB)\n" in capsys.readouterr().out
     monkeypatch.setattr(subprocess, "run", lambda cmd, **kw: subprocess.CompletedProcess(cmd, 1, "", "KeyError: x"))
     with pytest.raises(RuntimeError, match="--scale-child 8 failed .1., not for memory"):
         bench.scale_report(8, 1024, 1, "cuda", "default")

@@ -123,6 +123,27 @@ def test_bad_floor_parameters_are_rejected():
         floor.preset("mud")
 
 
+def test_constraint_rows_allocated_beyond_the_used_ones_change_nothing():
+    """sim.njmax is capacity: the soft floor's lying worlds step bit for bit alike with 400 rows a world and with
+    half of them, and report the rows they use (4 a contact, plus joint limits), well under either."""
+    m = scene.build_model(floor.soft())
+    states = [lying_state(m, seed=s) for s in (0, 1)]
+    q = torch.tensor(np.stack([d.qpos for d in states]))
+    ctrl = torch.tensor(np.stack([d.ctrl for d in states]))
+    out = {}
+    for njmax in (400, 200):
+        sim = WarpSim(m, 2, device="cpu", substeps=8, njmax=njmax)
+        sim.set_state(torch.arange(2), q, torch.zeros(2, m.nv), ctrl)
+        for _ in range(20):
+            sim.step()
+        sim.check_overflow()
+        out[njmax] = (sim.qpos.clone(), sim.nefc.clone(), sim.contacts_per_world())
+    assert torch.equal(out[400][0], out[200][0])
+    assert (out[400][0] - q.float()).abs().max() > 1e-3  # the worlds moved: not a trivial comparison
+    rows, contacts = out[400][1], out[400][2]
+    assert torch.equal(rows, out[200][1]) and bool((rows >= 4 * contacts).all()) and int(rows.max()) < 200, rows
+
+
 def test_contact_overflow_is_detected():
     """Buffers too small for a lying G1: the run must refuse to continue, not drop contacts silently."""
     m = scene.build_model(floor.hard())

@@ -6,6 +6,7 @@ with single-thread CPU MuJoCo as the baseline. Prints one Markdown table.
   python tools/bench.py --worlds --train-worlds 8192 --profile events --kernel-cache  # training only
   python tools/bench.py --worlds --train-worlds 8192 --profile events --update rsl_rl sync_free --matmul-precision highest high
   python tools/bench.py --worlds --train-iters 0 --scale 16384   # the largest world count that trains on this card
+  python tools/bench.py --worlds 8192 --njmax 400 256 200 --train-iters 0   # the solver's allocated rows a world
   python tools/bench.py --worlds --train-worlds 8192 --train-steps 12 --train-iters 25 --profile off  # 4096 x 24's samples
 
 After the throughput table: end-to-end PPO at --train-worlds (rsl_rl's logger working as in a training
@@ -29,9 +30,10 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
+from standup.config import SimCfg  # noqa: E402
 from standup.sim import floor, scene  # noqa: E402
-from standup.sim.warp_sim import WarpSim  # noqa: E402
-from standup.validate import COMPILE_MODES, MATMUL_PRECISIONS  # noqa: E402
+from standup.sim.warp_sim import ContactOverflowError, WarpSim  # noqa: E402
+from standup.validate import COMPILE_MODES, MATMUL_PRECISIONS, MIN_NJMAX  # noqa: E402
 
 
 def lying_states(m, n, noise=0.1, seed=0):
@@ -55,11 +57,12 @@ def gpu_used_gib(device) -> float:
     return (total - free) / 2**30
 
 
-def bench_raw(m, n, steps, device, frame_skip=8, states=None):
-    """(physics steps/s, mean and max active contacts a world) of bare WarpSim (8 substeps per CUDA-graph launch),
-    from a lying pose or from ``states`` (qpos, qvel, ctrl) of ``n`` worlds, e.g. a training's, with the actuators
-    held at ``ctrl``."""
-    sim = WarpSim(m, n, device=device, substeps=frame_skip)
+def bench_raw(m, n, steps, device, frame_skip=8, states=None, njmax=None):
+    """(physics steps/s, mean and max active contacts a world, max constraint rows a world) of bare WarpSim (8
+    substeps per CUDA-graph launch), from a lying pose or from ``states`` (qpos, qvel, ctrl) of ``n`` worlds, e.g. a
+    training's, with the actuators held at ``ctrl``. ``njmax``: the constraint rows allocated a world (None: the
+    env's ``SimCfg.njmax``); a count too small for these states raises ContactOverflowError, never a rate."""
+    sim = WarpSim(m, n, device=device, substeps=frame_skip, njmax=SimCfg.njmax if njmax is None else njmax)
     ids = torch.arange(n, device=sim.torch_device)
     if states is None:
         q = torch.tensor(lying_states(m, n), dtype=torch.float32, device=sim.torch_device)
@@ -76,10 +79,10 @@ def bench_raw(m, n, steps, device, frame_skip=8, states=None):
     dt = time.perf_counter() - t
     sim.check_overflow()
     contacts = sim.contacts_per_world().float()
-    return n * steps * frame_skip / dt, float(contacts.mean()), int(contacts.max())
+    return n * steps * frame_skip / dt, float(contacts.mean()), int(contacts.max()), int(sim.nefc.max())
 
 
-def bench_env(task_name, n, steps, device, floor_name, motion="default"):
+def bench_env(task_name, n, steps, device, floor_name, motion="default", njmax=None):
     """Policy and physics steps/s of StandUpEnv.step with random actions (all terms, resets)."""
     from standup import tasks
     from standup.envs.standup_env import StandUpEnv
@@ -87,6 +90,8 @@ def bench_env(task_name, n, steps, device, floor_name, motion="default"):
     task = tasks.make_task(task_name)
     task.env.motion = motion
     task.env.floor = floor.preset(floor_name)
+    if njmax is not None:
+        task.env.sim.njmax = njmax
     env = StandUpEnv(task.env, num_envs=n, device=device)
     act = torch.zeros(n, env.num_actions, device=env.device)
     for _ in range(3):
@@ -222,7 +227,8 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
                "device": str(env.device)}
         if raw_steps:  # the same bare stepping from the worlds' states where training left them (rising, standing)
             states = (env.sim.qpos.clone(), env.sim.qvel.clone(), env.sim.ctrl.clone())
-            out["raw_train"], out["raw_train_contacts"], _ = bench_raw(env.mj_model, n, raw_steps, device, fs, states)
+            out["raw_train"], out["raw_train_contacts"], _, out["raw_train_rows"] = bench_raw(
+                env.mj_model, n, raw_steps, device, fs, states)
         prof = None
         if profile != "off":
             mode = ("sync" if str(env.device).startswith("cuda") else "wall") if profile == "auto" else profile
@@ -236,6 +242,21 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
         return out, prof
     finally:
         torch.set_float32_matmul_precision("highest")
+
+
+def raw_env_table(rows) -> str:
+    """The raw/env table, a row per (floor, worlds, njmax); a row whose states overflowed its njmax has no rates."""
+    lines = ["| floor | worlds | njmax | raw MuJoCo Warp [phys steps/s] | env [policy steps/s] | env [phys steps/s] | "
+             "env / raw | contacts mean / max | constraint rows max | GPU mem in use [GiB] (cumulative) | "
+             "CPU MuJoCo 1 thread [steps/s] |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for fl, n, nj, raw, env_rate, ratio, cm, cx, efc, mem, cpu in rows:
+        if raw is None:
+            lines.append(f"| {fl} | {n} | {nj} | overflow | | | | | > {nj} | | {cpu:,.0f} |")
+        else:
+            lines.append(f"| {fl} | {n} | {nj} | {raw:,.0f} | {env_rate:,.0f} | {env_rate * 8:,.0f} | {ratio:.2f} | "
+                         f"{cm:.1f} / {cx} | {efc} | {mem:.1f} | {cpu:,.0f} |")
+    return "\n".join(lines)
 
 
 def variant(r) -> str:
@@ -252,7 +273,8 @@ def ratio_line(r) -> str:
             f"= {phys / r['raw']:.2f}x (target >= 0.85x)")
     if "raw_train" in r:
         line += (f"; raw from the training's own states (where its worlds were after the timed iterations, "
-                 f"{r['raw_train_contacts']:.1f} contacts a world): {r['raw_train']:,.0f} phys steps/s = "
+                 f"{r['raw_train_contacts']:.1f} contacts a world, at most {r['raw_train_rows']} of its "
+                 f"{SimCfg.njmax} constraint rows): {r['raw_train']:,.0f} phys steps/s = "
                  f"{phys / r['raw_train']:.2f}x")
     return line
 
@@ -380,7 +402,9 @@ def scale_report(start, limit, refine, device, motion) -> str:
                            capture_output=True, text=True, check=False)
         if p.returncode == 0:
             rows[n] = json.loads(p.stdout.strip().splitlines()[-1])
-            print(f"  scale {n}: fits, {rows[n]['steps_per_s']:,.0f} policy steps/s", flush=True)
+            r = rows[n]  # the memory on this line too: a search cut by a timeout keeps it (no table then)
+            print(f"  scale {n}: fits, {r['steps_per_s']:,.0f} policy steps/s, {r['gpu_used_gib']:.1f} GiB in use "
+                  f"(torch peak {r['torch_peak_gib']:.1f} GiB)", flush=True)
             return True
         if any(k in (p.stdout + p.stderr).lower() for k in OUT_OF_MEMORY):
             rows[n] = None
@@ -408,6 +432,9 @@ def main(argv=None):
     p.add_argument("--worlds", type=int, nargs="*", default=[1024, 4096, 8192, 16384],
                    help="world counts of the raw/env table (none: skip the table)")
     p.add_argument("--floors", nargs="+", default=["hard", "soft"])
+    p.add_argument("--njmax", type=int, nargs="+", default=[SimCfg.njmax],
+                   help="constraint rows allocated a world (env.sim.njmax), each a row of the raw/env table: the "
+                        "solver's kernels launch over all of them; a count the states overflow prints 'overflow'")
     p.add_argument("--steps", type=int, default=100, help="policy steps timed per measurement")
     p.add_argument("--train-worlds", type=int, default=8192)
     p.add_argument("--train-iters", type=int, default=3)
@@ -450,6 +477,9 @@ def main(argv=None):
         return
     if a.train_steps is not None and a.train_steps < 1:
         p.error(f"--train-steps {a.train_steps}: need >= 1")
+    if min(a.njmax) < MIN_NJMAX:
+        p.error(f"--njmax {min(a.njmax)}: the env refuses fewer than {MIN_NJMAX} constraint rows a world "
+                "(standup/validate.py MIN_NJMAX)")
     if a.scale is not None and (a.scale < 1 or a.scale_max < a.scale or a.scale_refine < 0):
         p.error(f"--scale {a.scale} --scale-max {a.scale_max} --scale-refine {a.scale_refine}: need 1 <= N <= max, "
                 "refine >= 0")
@@ -460,20 +490,23 @@ def main(argv=None):
         m = scene.build_model(floor.preset(fl))
         cpu = bench_cpu_mujoco(m)
         for n in a.worlds:
-            raw, c_mean, c_max = bench_raw(m, n, a.steps, a.device)
-            env_rate, env = bench_env("g1_hard", n, a.steps, a.device, fl, a.motion)
-            device = env.device
-            mem = gpu_used_gib(device)
-            rows.append((fl, n, raw, env_rate, env_rate * 8 / raw, c_mean, c_max, mem, cpu))
-            del env
-            print(f"  {fl} {n}: raw {raw:,.0f} phys/s, env {env_rate:,.0f} policy/s", flush=True)
+            for nj in a.njmax:
+                try:
+                    raw, c_mean, c_max, efc_max = bench_raw(m, n, a.steps, a.device, njmax=nj)
+                    env_rate, env = bench_env("g1_hard", n, a.steps, a.device, fl, a.motion, njmax=nj)
+                except ContactOverflowError as e:  # too few rows for these states: no rate to report
+                    rows.append((fl, n, nj, None, None, None, None, None, None, None, cpu))
+                    print(f"  {fl} {n} njmax {nj}: overflow ({str(e).splitlines()[0][:120]})", flush=True)
+                    continue
+                device = env.device
+                mem = gpu_used_gib(device)
+                rows.append((fl, n, nj, raw, env_rate, env_rate * 8 / raw, c_mean, c_max, efc_max, mem, cpu))
+                del env
+                print(f"  {fl} {n} njmax {nj}: raw {raw:,.0f} phys/s, env {env_rate:,.0f} policy/s", flush=True)
     dev_name = torch.cuda.get_device_name() if torch.cuda.is_available() and a.device != "cpu" else "cpu"
     print(f"\n## standup benchmark on {dev_name} (frame skip 8, lying G1 + 0.1 rad joint noise)\n", flush=True)
     if rows:
-        print("| floor | worlds | raw MuJoCo Warp [phys steps/s] | env [policy steps/s] | env [phys steps/s] | env / raw | contacts mean / max | GPU mem in use [GiB] (cumulative) | CPU MuJoCo 1 thread [steps/s] |")
-        print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
-        for fl, n, raw, env_rate, ratio, cm, cx, mem, cpu in rows:
-            print(f"| {fl} | {n} | {raw:,.0f} | {env_rate:,.0f} | {env_rate * 8:,.0f} | {ratio:.2f} | {cm:.1f} / {cx} | {mem:.1f} | {cpu:,.0f} |")
+        print(raw_env_table(rows))
     variants = ([(u, None if c == "off" else c, m) for m in a.matmul_precision for c in a.compile for u in a.update]
                 if a.train_iters > 0 else [])
     for update, compile_mode, precision in variants:  # each variant printed when measured (time-limited runs)

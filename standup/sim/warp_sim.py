@@ -78,7 +78,14 @@ class WarpSim:
                   "(~40 s on CPU, then cached in ~/.cache/warp)", flush=True)
         with wp.ScopedDevice(self.wp_device):
             self.model = mjw.put_model(mjm)
-            self.data = mjw.put_data(mjm, mjd, nworld=self.num_worlds, nconmax=self.nconmax, njmax=self.njmax)
+            try:
+                self.data = mjw.put_data(mjm, mjd, nworld=self.num_worlds, nconmax=self.nconmax, njmax=self.njmax)
+            except ValueError as e:  # the model's initial state alone needs more rows or contacts than given
+                if "overflow" not in str(e):
+                    raise
+                raise ContactOverflowError(f"MuJoCo Warp: {e} for the initial state (mj_forward of qpos0); "
+                                           f"nconmax/world={self.nconmax} njmax={self.njmax}: raise sim.nconmax / "
+                                           "sim.njmax.") from e
         self.model.opt.warn_overflow = 0  # we raise ContactOverflowError ourselves
         if self.wp_device.is_cuda:
             stream = wp.get_stream(self.wp_device)
@@ -102,6 +109,7 @@ class WarpSim:
         self.cvel = t(d.cvel)  # (N, nbody, 6) rot:lin about subtree com
         self.subtree_com = t(d.subtree_com)
         self.nacon = t(d.nacon)
+        self.nefc = t(d.nefc)  # (N,) constraint rows of each world in the last step (capacity: njmax)
         self.overflow = t(d.overflow)
         c = d.contact
         self.contact_dist = t(c.dist)
