@@ -19,6 +19,10 @@ class SimCfg:
     nconmax: int = 64
     njmax: int = 400
     overflow_check_interval: int = 24  # policy steps between (host-syncing) overflow checks
+    # Threads that compile MuJoCo Warp's static step modules side by side before the first step (0: Warp compiles
+    # each module when first launched, one after another). Pays only with an empty kernel cache
+    # (standup/sim/warp_modules.py).
+    preload_workers: int = 0
 
 
 @dataclass

@@ -82,6 +82,7 @@ def validate_env(env, prefix: str = "env") -> None:
         for name, term in obs.terms.items():
             check_finite(dict(term.params), f"{prefix}.observations.{group}.terms.{name}.params")
     check_at_least(env.sim.nconmax, MIN_NCONMAX, f"{prefix}.sim.nconmax", "the G1 makes up to 28 contacts per world")
+    check_at_least(env.sim.preload_workers, 0, f"{prefix}.sim.preload_workers", "threads (0: off)")
     check_at_least(env.sim.njmax, MIN_NJMAX, f"{prefix}.sim.njmax", f"4 constraint rows per contact, {MIN_NCONMAX} "
                    "contacts")
 

@@ -76,6 +76,7 @@ def test_bad_names_fail_clearly():
     ("env.rewards.pose.params.scale=inf", "env.rewards.pose.params.scale"),
     ("env.sim.nconmax=0", "env.sim.nconmax"),
     ("env.sim.njmax=0", "env.sim.njmax"),
+    ("env.sim.preload_workers=-1", "env.sim.preload_workers"),
     ("agent.save_interval=0", "agent.save_interval"),
     ("agent.num_steps_per_env=0", "agent.num_steps_per_env"),
     ("agent.num_mini_batches=49", "agent.num_mini_batches"),  # 2 worlds x 24 steps = 48 samples

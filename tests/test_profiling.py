@@ -231,6 +231,35 @@ def test_largest_fit_doubles_then_bisects_between_the_last_fit_and_the_first_fai
     assert bench.largest_fit(lambda n: False, 4, 16, refine=2) == (None, [4])
 
 
+def test_kernel_cache_report_times_cold_warm_and_cold_preloaded_in_their_own_caches(monkeypatch):
+    """--kernel-cache: the warm process reuses the cold one's cache, the preloaded cold one gets an empty cache of
+    its own, and only it is asked for sim.preload_workers; the rows and the closing lines use each child's times."""
+    import json
+
+    bench = load_bench()
+    calls = []
+    child_s = {"0": [(0.6, 35.0), (0.5, 0.9)], "2": [(13.7, 17.9)]}  # (env build, first step) per child, in order
+
+    def child(cmd, env=None, **kwargs):
+        workers = cmd[cmd.index("--preload-workers") + 1]
+        calls.append((workers, env["WARP_CACHE_PATH"]))
+        build, step = child_s[workers].pop(0)
+        return subprocess.CompletedProcess(cmd, 0, json.dumps({"env_build_s": build, "first_step_s": step}) + "\n", "")
+
+    clock = iter([0.0, 45.5, 100.0, 109.8, 200.0, 240.2])  # the walls: 45.5, 9.8 and 40.2 s
+    monkeypatch.setattr(subprocess, "run", child)
+    monkeypatch.setattr(bench.time, "perf_counter", lambda: next(clock))
+    report = bench.kernel_cache_report(4, "cpu", preload_workers=2)
+    (w1, cold), (w2, warm), (w3, preloaded) = calls
+    assert (w1, w2, w3) == ("0", "0", "2") and cold == warm != preloaded
+    assert "| cold (empty WARP_CACHE_PATH) | 9.9 | 0.6 | 35.0 | 45.5 |" in report
+    assert "| warm (same cache, second process) | 8.4 | 0.5 | 0.9 | 9.8 |" in report
+    assert "| cold, the step's static modules preloaded by 2 threads (env.sim.preload_workers=2; another empty " \
+           "cache) | 8.6 | 13.7 | 17.9 | 40.2 |" in report
+    assert "Cold start costs 35.7 s more than warm (45.5 s vs 9.8 s)." in report
+    assert "With the preload, cold costs 30.4 s more than warm (40.2 s)." in report
+
+
 def test_scale_report_tells_out_of_memory_from_other_failures(monkeypatch, capsys):
     """--scale: a child that runs out of memory ends the doubling; one that fails otherwise is an error."""
     import json

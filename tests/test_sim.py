@@ -144,6 +144,37 @@ def test_constraint_rows_allocated_beyond_the_used_ones_change_nothing():
     assert torch.equal(rows, out[200][1]) and bool((rows >= 4 * contacts).all()) and int(rows.max()) < 200, rows
 
 
+STEP_MODULES_CHILD = """
+import json, sys
+from standup.sim import floor, scene
+from standup.sim.warp_modules import STEP_MODULES, loaded_static_modules
+from standup.sim.warp_sim import WarpSim
+m = scene.build_model(floor.soft())
+workers = int(sys.argv[1])
+sim = WarpSim(m, 2, device="cpu", substeps=2, preload_workers=workers)
+before = loaded_static_modules("cpu")
+sim.step()
+print(json.dumps([sorted(before), sorted(loaded_static_modules("cpu")), sorted(STEP_MODULES)]))
+"""
+
+
+@pytest.mark.parametrize("workers", [0, 2])
+def test_step_modules_are_the_static_modules_a_step_loads(workers):
+    """sim.preload_workers: without it a fresh process's first step loads exactly STEP_MODULES of mujoco_warp's
+    static modules (so the list is neither short nor loads one a step never needs); with it they are all loaded
+    before the first step, and the step loads no other."""
+    import json
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-c", STEP_MODULES_CHILD, str(workers)], capture_output=True, text=True,
+                       check=False)
+    assert p.returncode == 0, p.stderr[-3000:]
+    before, after, listed = json.loads(p.stdout.strip().splitlines()[-1])
+    assert after == listed, (after, listed)
+    assert before == (listed if workers else [m for m in before if m in listed]), before
+
+
 def test_contact_overflow_is_detected():
     """Buffers too small for a lying G1: the run must refuse to continue, not drop contacts silently."""
     m = scene.build_model(floor.hard())

@@ -308,34 +308,45 @@ def bench_cpu_mujoco(m, seconds=2.0):
     return n / (time.perf_counter() - t)
 
 
-def first_build(n, device) -> dict:
-    """Seconds to build a g1_hard env (model upload, per-world fields) and run its first step (kernels
-    compile, or load from the cache, and the CUDA graph is captured). Run in a fresh process."""
+def first_build(n, device, preload_workers=0) -> dict:
+    """Seconds to build a g1_hard env (model upload, per-world fields; with ``preload_workers``, the step's
+    static modules compiled side by side first) and run its first step (kernels compile, or load from the cache,
+    and the CUDA graph is captured). Run in a fresh process."""
     from standup import tasks
     from standup.envs.standup_env import StandUpEnv
 
+    task = tasks.make_task("g1_hard")
+    task.env.sim.preload_workers = preload_workers
     t1 = time.perf_counter()
-    env = StandUpEnv(tasks.make_task("g1_hard").env, num_envs=n, device=device)
+    env = StandUpEnv(task.env, num_envs=n, device=device)
     t2 = time.perf_counter()
     env.step(torch.zeros(n, env.num_actions, device=env.device))
     sync(env.device)
     return {"env_build_s": t2 - t1, "first_step_s": time.perf_counter() - t2}
 
 
-def kernel_cache_report(n, device) -> str:
-    """First-env-build cost with an empty Warp kernel cache (a fresh temp WARP_CACHE_PATH) and warm (the same
-    folder again, as the default cache is after a first run), each in a fresh process."""
+def kernel_cache_report(n, device, preload_workers=4) -> str:
+    """First-env-build cost with an empty Warp kernel cache (a fresh temp WARP_CACHE_PATH), warm (the same
+    folder again, as the default cache is after a first run), and cold again in another empty folder with the
+    step's static modules compiled by ``preload_workers`` threads first (``sim.preload_workers``; 0: no such row),
+    each in a fresh process."""
     import json
+    import os
     import subprocess
     import tempfile
 
+    runs = [("cold (empty WARP_CACHE_PATH)", "a", 0), ("warm (same cache, second process)", "a", 0)]
+    if preload_workers:
+        runs.append((f"cold, the step's static modules preloaded by {preload_workers} threads "
+                     f"(env.sim.preload_workers={preload_workers}; another empty cache)", "b", preload_workers))
     rows = []
-    with tempfile.TemporaryDirectory(prefix="warp-cache-") as cache:
-        env = dict(__import__("os").environ, WARP_CACHE_PATH=cache)
-        for label in ("cold (empty WARP_CACHE_PATH)", "warm (same cache, second process)"):
+    with tempfile.TemporaryDirectory(prefix="warp-cache-") as root:
+        for label, cache, workers in runs:
+            env = dict(os.environ, WARP_CACHE_PATH=os.path.join(root, cache))
             t = time.perf_counter()
-            p = subprocess.run([sys.executable, __file__, "--first-build", "--train-worlds", str(n), "--device", device],
-                               env=env, capture_output=True, text=True, check=False)
+            p = subprocess.run([sys.executable, __file__, "--first-build", "--train-worlds", str(n), "--device", device,
+                                "--preload-workers", str(workers)], env=env, capture_output=True, text=True,
+                               check=False)
             wall = time.perf_counter() - t
             if p.returncode != 0:
                 raise RuntimeError(f"first-build child failed ({p.returncode}):\n{p.stderr[-3000:]}")
@@ -349,6 +360,8 @@ def kernel_cache_report(n, device) -> str:
         lines.append(f"| {label} | {rest:.1f} | {r['env_build_s']:.1f} | {r['first_step_s']:.1f} | {wall:.1f} |")
     cold, warm = rows[0][2], rows[1][2]
     lines.append(f"\nCold start costs {cold - warm:.1f} s more than warm ({cold:.1f} s vs {warm:.1f} s).")
+    if preload_workers:
+        lines.append(f"With the preload, cold costs {rows[2][2] - warm:.1f} s more than warm ({rows[2][2]:.1f} s).")
     return "\n".join(lines)
 
 
@@ -455,6 +468,8 @@ def main(argv=None):
     p.add_argument("--kernel-cache", action="store_true",
                    help="also time the first env build with a cold and a warm Warp kernel cache (2 fresh processes)")
     p.add_argument("--first-build", action="store_true", help=argparse.SUPPRESS)  # the child of --kernel-cache
+    p.add_argument("--preload-workers", type=int, default=4, metavar="K",
+                   help="--kernel-cache's third row: cold with env.sim.preload_workers=K (0: no such row)")
     p.add_argument("--scale", type=int, default=None, metavar="N",
                    help="also find the largest world count that trains (full env + PPO): N, 2N, 4N, ... each in a "
                         "fresh process until one runs out of memory, then --scale-refine bisection steps")
@@ -468,7 +483,7 @@ def main(argv=None):
     if a.first_build:
         import json
 
-        print(json.dumps(first_build(a.train_worlds, a.device)))
+        print(json.dumps(first_build(a.train_worlds, a.device, a.preload_workers)))
         return
     if a.scale_child:
         import json
@@ -526,7 +541,7 @@ def main(argv=None):
         sys.stdout.flush()
     if a.kernel_cache:
         print()
-        print(kernel_cache_report(a.train_worlds, a.device))
+        print(kernel_cache_report(a.train_worlds, a.device, a.preload_workers))
     if a.scale is not None:
         print()
         print(scale_report(a.scale, a.scale_max, a.scale_refine, a.device, a.motion))

@@ -44,7 +44,7 @@ class ManagerBasedRLEnv(VecEnv):
         self.mj_model = build_robot_model(cfg.floor, cfg.robot)
         self.robot = RobotIndex.from_model(self.mj_model, cfg.robot)
         self.sim = WarpSim(self.mj_model, num_envs, device=device, substeps=cfg.sim.frame_skip,
-                           nconmax=cfg.sim.nconmax, njmax=cfg.sim.njmax)
+                           nconmax=cfg.sim.nconmax, njmax=cfg.sim.njmax, preload_workers=cfg.sim.preload_workers)
         self.num_envs = num_envs
         self.device = dev = self.sim.torch_device
         self.dt = cfg.sim.frame_skip * float(self.mj_model.opt.timestep)

@@ -29,6 +29,8 @@ if hasattr(wp, "LOG_WARNING"):
 
 import mujoco_warp as mjw  # noqa: E402
 
+from standup.sim.warp_modules import preload_step_modules  # noqa: E402
+
 OVERFLOW_NAMES = {int(f): f.name for f in mjw.OverflowType if f.name not in ("NONE", "ALL")}
 # Overflows that drop contacts or constraints (wrong physics). Hitting the solver's iteration
 # limit (ITERATIONS, LS_ITERATIONS) only means a less converged step and is not fatal.
@@ -63,6 +65,7 @@ class WarpSim:
         njmax: int = 400,
         per_world_fields: tuple[str, ...] = (),
         use_graph: bool | None = None,
+        preload_workers: int = 0,
     ):
         self.mj_model = mjm
         self.num_worlds = int(num_worlds)
@@ -76,6 +79,8 @@ class WarpSim:
         if not self.wp_device.is_cuda:
             print(f"[standup] MuJoCo Warp on {self.device}: {self.num_worlds} worlds; kernels compile on first use "
                   "(~40 s on CPU, then cached in ~/.cache/warp)", flush=True)
+        if preload_workers:  # before anything launches: the step's static modules compile side by side
+            preload_step_modules(self.wp_device, preload_workers)
         with wp.ScopedDevice(self.wp_device):
             self.model = mjw.put_model(mjm)
             try:
