@@ -18,7 +18,7 @@ STEP_MODULES = tuple(f"mujoco_warp._src.{name}" for name in
                      ("constraint", "derivative", "forward", "passive", "smooth", "solver", "support"))
 
 
-def _static_modules() -> dict:
+def _registered_modules() -> dict:
     from warp._src.context import user_modules  # Warp's registry of the modules defined at import
 
     return user_modules
@@ -27,7 +27,7 @@ def _static_modules() -> dict:
 def loaded_static_modules(device) -> set[str]:
     """The names of ``mujoco_warp``'s static modules loaded on ``device`` in this process."""
     context = wp.get_device(device).context
-    return {name for name, module in _static_modules().items()
+    return {name for name, module in _registered_modules().items()
             if name.startswith("mujoco_warp._src.") and any(ctx == context for ctx, _ in module.execs)}
 
 
@@ -37,7 +37,7 @@ def preload_step_modules(device, workers: int) -> None:
 
     if workers < 1:
         raise ValueError(f"sim.preload_workers={workers}: need >= 1 to preload (0 leaves compilation to Warp)")
-    modules = _static_modules()
+    modules = _registered_modules()
     missing = [name for name in STEP_MODULES if name not in modules]
     if missing:
         raise RuntimeError(f"mujoco_warp defines no module {missing}: update standup/sim/warp_modules.py "
