@@ -14,7 +14,8 @@ run, with a null writer), its ratio to raw MuJoCo Warp on the same model, world 
 pose, and from the states the training left its worlds in), and
 a table of where an iteration's time goes (section timers wrapped around the env's and runner's
 methods in this process only, see standup/profiling.py). --kernel-cache adds the first env build's
-cost with a cold and a warm Warp kernel cache.
+cost with a cold and a warm Warp kernel cache, and cold with MuJoCo Warp's static step modules compiled by
+--preload-workers threads first (env.sim.preload_workers).
 """
 
 from __future__ import annotations
