@@ -21,6 +21,11 @@ Host-sync points (``count_syncs()``): calls that make the host wait for the devi
 (on CUDA: the wait). On CPU nothing waits, so every such call on any tensor (but the result of a
 counted ``.cpu()``) is counted: what the same loop would do on a GPU, plus calls on tensors that
 would stay on the host there (e.g. the optimiser's step counters).
+
+Torch ops (``count_ops()``): every aten op that is not a view (on a GPU each one is at least one kernel launch
+and its host-side dispatch), counted per innermost section by a ``TorchDispatchMode``. The mode adds Python work
+to every op, so count in iterations that are not timed. Warp's kernels (the physics) are not torch ops and are
+not counted, nor is the work inside a torch.compile'd region.
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ from collections import defaultdict
 from contextlib import contextmanager
 
 import torch
+from torch.utils._python_dispatch import TorchDispatchMode
 
 OUTSIDE = "(outside any section)"
 _MISSING = object()
@@ -84,6 +90,8 @@ class Profiler:
         self._stack: list[str] = []
         self._patches: list[tuple[object, str, object]] = []
         self._in_sync = 0
+        self.ops: dict[str, int] = defaultdict(int)
+        self._op_mode: TorchDispatchMode | None = None
 
     # -- sections ---------------------------------------------------------------------------------
     def _mark(self, enter: bool, name: str):
@@ -162,8 +170,18 @@ class Profiler:
 
         return hooked
 
+    # -- torch ops --------------------------------------------------------------------------------
+    def count_ops(self):
+        """Count the non-view torch ops each section runs until ``restore()`` (see the module's docstring)."""
+        if self._op_mode is None:
+            self._op_mode = _OpCounter(self)
+            self._op_mode.__enter__()
+
     def restore(self):
         """Undo every wrap and hook, last first."""
+        if self._op_mode is not None:
+            mode, self._op_mode = self._op_mode, None
+            mode.__exit__(None, None, None)
         while self._patches:
             obj, attr, old = self._patches.pop()
             if old is _MISSING:
@@ -207,8 +225,8 @@ class Profiler:
         share of the total, calls, host-sync points and their wait per iteration."""
         wall, gpu = self.exclusive()
         total_w, total_g = sum(wall.values()), sum(gpu.values())
-        names = [n for n in self.order if n in wall or self.syncs.get(n)]
-        if self.syncs.get(OUTSIDE):
+        names = [n for n in self.order if n in wall or self.syncs.get(n) or self.ops.get(n)]
+        if self.syncs.get(OUTSIDE) or self.ops.get(OUTSIDE):
             names.append(OUTSIDE)
         it = max(1, iterations)
         out = []
@@ -217,14 +235,18 @@ class Profiler:
             row = {"section": n, "ms": 1e3 * w / it, "share": 100 * w / total_w if total_w else 0.0,
                    "calls": self.calls.get(n, 0) / it, "syncs": self.syncs.get(n, 0) / it,
                    "sync_ms": 1e3 * self.sync_s.get(n, 0.0) / it}
+            if self.ops:
+                row["ops"] = self.ops.get(n, 0) / it
             if gpu:
                 row["gpu_ms"] = 1e3 * gpu.get(n, 0.0) / it
                 row["gpu_share"] = 100 * gpu.get(n, 0.0) / total_g if total_g else 0.0
             out.append(row)
         return out
 
-    def table(self, iterations: int, labels: dict[str, str] | None = None) -> str:
-        """The Markdown table of :meth:`rows`, with a total row."""
+    def table(self, iterations: int, labels: dict[str, str] | None = None,
+              ops: dict[str, float] | None = None) -> str:
+        """The Markdown table of :meth:`rows`, with a total row; a "torch ops / iteration" column where ``ops``
+        (section -> ops an iteration, e.g. another Profiler's :meth:`ops_per_iteration`) is given."""
         rows, labels = self.rows(iterations), labels or {}
         gpu = bool(rows) and "gpu_ms" in rows[0]
         head = "| section | ms / iteration | share % |"
@@ -234,16 +256,41 @@ class Profiler:
             rule += "---:|---:|"
         head += " calls / iteration | host-sync points / iteration | host-sync wait ms / iteration |"
         rule += "---:|---:|---:|"
+        if ops is not None:
+            head += " torch ops / iteration |"
+            rule += "---:|"
         lines = [head, rule]
         for r in rows:
             line = f"| {labels.get(r['section'], r['section'])} | {r['ms']:.2f} | {r['share']:.1f} |"
             if gpu:
                 line += f" {r['gpu_ms']:.2f} | {r['gpu_share']:.1f} |"
             line += f" {r['calls']:g} | {r['syncs']:g} | {r['sync_ms']:.2f} |"
+            if ops is not None:
+                line += f" {ops.get(r['section'], 0):,.0f} |"
             lines.append(line)
         tot = f"| **total** | {sum(r['ms'] for r in rows):.2f} | 100.0 |"
         if gpu:
             tot += f" {sum(r['gpu_ms'] for r in rows):.2f} | 100.0 |"
         tot += f" | {sum(r['syncs'] for r in rows):g} | {sum(r['sync_ms'] for r in rows):.2f} |"
+        if ops is not None:
+            tot += f" {sum(ops.get(r['section'], 0) for r in rows):,.0f} |"
         lines.append(tot)
         return "\n".join(lines)
+
+    def ops_per_iteration(self, iterations: int) -> dict[str, float]:
+        """Section -> torch ops counted per iteration (``count_ops``), over ``iterations`` iterations."""
+        return {n: v / max(1, iterations) for n, v in self.ops.items()}
+
+
+class _OpCounter(TorchDispatchMode):
+    """Adds each non-view aten op to its profiler's innermost open section (OUTSIDE when none is)."""
+
+    def __init__(self, prof: Profiler):
+        super().__init__()
+        self.prof = prof
+
+    def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+        if not func.is_view:
+            stack = self.prof._stack
+            self.prof.ops[stack[-1] if stack else OUTSIDE] += 1
+        return func(*args, **(kwargs or {}))

@@ -291,3 +291,38 @@ def test_log_interval_and_training_horizon_are_constructor_arguments():
     assert logs == [False, False, True, False, False, True]
     assert e.training_progress() == 1.0
     assert e.command_manager.get_term("motion").episode_steps == e.max_episode_length
+
+
+def test_episode_log_holds_the_means_of_the_episodes_that_ended():
+    """extras["log"] (every log_interval steps) gives, over the episodes that ended since the last one: each reward
+    term's mean per step (Table I's weighted units), the share of episodes each termination ended, the mean length
+    in seconds; worked out here from step_values and the worlds' own step counts."""
+    task = tasks.make_task("g1_hard")
+    task.env.motion = "default"
+    task.env.episode_length_s = 0.04  # 3 steps of 0.016 s: the worlds time out at steps 3 and 6
+    e = StandUpEnv(task.env, num_envs=2, device="cpu", log_interval=7)
+    e.reset()
+    names = e.reward_manager.names
+    running = torch.zeros(len(names), 2)
+    length = torch.zeros(2)
+    per_step, lengths = [], []
+    g = torch.Generator().manual_seed(5)
+    for k in range(1, 8):
+        _, _, done, extras = e.step(torch.rand(2, e.num_actions, generator=g) * 0.4 - 0.2)
+        running += torch.stack([e.reward_manager.step_values[n] for n in names])
+        length += 1
+        for w in torch.nonzero(done).flatten().tolist():
+            per_step.append(running[:, w] / length[w])
+            lengths.append(float(length[w]))
+            running[:, w] = 0.0
+            length[w] = 0.0
+        assert ("log" in extras) == (k == 7)
+    log = extras["log"]
+    assert len(lengths) == 4 and lengths == [3.0] * 4
+    expect = torch.stack(per_step).mean(0)
+    for i, n in enumerate(names):
+        assert log[f"Episode_Reward/{n}"] == pytest.approx(float(expect[i]), rel=1e-5, abs=1e-7), n
+    assert log["Episode_Termination/time_out"] == 1.0 and log["Episode_Termination/pelvis_height"] == 0.0
+    assert log["Episode/length_s"] == pytest.approx(3 * e.dt)
+    assert 0.0 < log["Episode/final_pelvis_height"] < 0.5  # lying, 3 steps after a reset
+    assert abs(log["Episode_Reward/alive"] - 0.2) < 1e-6  # the constant 0.2 a step

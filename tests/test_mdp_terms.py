@@ -106,12 +106,38 @@ def test_reward_manager_composes_weights_gates_and_guards_nan():
     torch.testing.assert_close(r, expect)
     mgr.compute(gates)
     torch.testing.assert_close(mgr.episode_sums["alive"], torch.full((N,), 0.4))
-    done = mgr.reset(torch.tensor([True, False, False]))
-    assert float(done["alive"][0]) == pytest.approx(0.4) and float(done["alive"][1]) == 0.0
+    done = mgr.reset(torch.tensor([True, False, False]))  # (terms, N), rows in names order
+    alive = mgr.names.index("alive")
+    assert done.shape == (4, N) and float(done[alive, 0]) == pytest.approx(0.4) and float(done[alive, 1]) == 0.0
     assert float(mgr.episode_sums["alive"][0]) == 0.0 and float(mgr.episode_sums["alive"][1]) == pytest.approx(0.4)
     env.actions[1, 0] = float("nan")  # a NaN term value contributes 0 and is counted
     r = mgr.compute(gates)
     assert torch.isfinite(r).all() and int(mgr.nan_count) == 1
+
+
+def test_reward_manager_weights_and_gates_follow_the_live_term_configs():
+    """The manager stacks the terms' values and applies weights and gates as tensors made from the term configs:
+    a weight or gate changed by set_term_cfg, or edited in place on get_term_cfg (as a curriculum may), is the
+    one the next step uses; step_values and episode_sums stay the per-term rows; a manager with no terms gives 0."""
+    env = fake_env()
+    gates = phase_gates(env.phase, 0.65, 0.35, 0.5)  # stand = [0, 0, 1], track = [1, 1, 0.5]
+    mgr = RewardManager({"alive": RewardTermCfg("constant", weight=0.2),
+                         "up": RewardTermCfg("uprightness", weight=2.0, gate="stand")}, env, gate_names=gates)
+    up = rw.uprightness(env)
+    torch.testing.assert_close(mgr.compute(gates), 0.2 + 2.0 * up * gates["stand"])
+    mgr.get_term_cfg("alive").weight = 0.5  # in place
+    mgr.set_term_cfg("up", RewardTermCfg("uprightness", weight=-1.0, gate="track"))
+    r = mgr.compute(gates)
+    torch.testing.assert_close(r, 0.5 - up * gates["track"])
+    torch.testing.assert_close(mgr.step_values["up"], -up * gates["track"])
+    torch.testing.assert_close(mgr.step_values["alive"], torch.full((N,), 0.5))
+    torch.testing.assert_close(mgr.episode_sums["alive"], torch.full((N,), 0.7))
+    torch.testing.assert_close(mgr.episode_sums["up"], 2.0 * up * gates["stand"] - up * gates["track"])
+    mgr.set_term_cfg("up", RewardTermCfg("uprightness", weight=3.0))  # ungated
+    torch.testing.assert_close(mgr.compute({}), 0.5 + 3.0 * up)  # no gate used: none is read
+    empty = RewardManager({"alive": None}, env, gate_names=gates)
+    assert empty.names == [] and torch.equal(empty.compute(gates), torch.zeros(N))
+    assert empty.reset(torch.ones(N, dtype=torch.bool)).shape == (0, N)
 
 
 def test_reward_manager_rejects_bad_shapes_and_gates():

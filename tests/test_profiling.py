@@ -91,6 +91,39 @@ def test_syncs_outside_sections_get_their_own_row():
     assert [r["section"] for r in p.rows(1)] == [OUTSIDE] and p.rows(1)[0]["syncs"] == 1
 
 
+class Ops:
+    x = torch.arange(6.0)
+
+    def outer(self):
+        self.inner()
+        return self.x.sum()                    # 1 op of its own
+
+    def inner(self):
+        y = self.x.view(2, 3).t()              # views: not counted
+        return (y + 1) * 2                     # 2 ops
+
+
+def test_ops_are_counted_per_innermost_section_views_excluded_until_restore():
+    ops = Ops()
+    p = Profiler("cpu")
+    p.wrap(ops, "outer", "outer")
+    p.wrap(ops, "inner", "inner")
+    p.count_ops()
+    for _ in range(3):
+        ops.outer()
+    ops.x.add(1)                               # outside any section
+    p.restore()
+    ops.outer()                                # after restore: neither timed nor counted
+    assert dict(p.ops) == {"inner": 6, "outer": 3, OUTSIDE: 1}
+    assert p.ops_per_iteration(3) == {"inner": 2, "outer": 1, OUTSIDE: pytest.approx(1 / 3)}
+    rows = {r["section"]: r for r in p.rows(3)}
+    assert rows["inner"]["ops"] == 2 and rows["outer"]["ops"] == 1 and rows[OUTSIDE]["ops"] == pytest.approx(1 / 3)
+    table = p.table(3, ops={"outer": 1, "inner": 2})
+    assert "| torch ops / iteration |" in table.splitlines()[0]
+    assert table.splitlines()[2].endswith("| 1 |") and table.splitlines()[-1].endswith("| 3 |")
+    assert "torch ops" not in p.table(3)      # no column unless asked for
+
+
 def test_mode_falls_back_to_wall_clock_off_cuda_and_rejects_unknown_modes():
     assert Profiler("cpu", "events").mode == "wall" and Profiler("cpu", "sync").mode == "wall"
     with pytest.raises(ValueError):
@@ -122,9 +155,9 @@ def test_bench_prints_the_training_split_adding_up_to_the_iteration_and_the_rati
     rows = {}
     for line in out.splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if line.startswith("| ") and len(cells) == 6 and re.fullmatch(r"[\d.]+", cells[1]):
-            rows[cells[0]] = (float(cells[1]), cells[3])
-    total = rows.pop("**total**")[0]
+        if line.startswith("| ") and len(cells) == 7 and re.fullmatch(r"[\d.]+", cells[1]):
+            rows[cells[0]] = (float(cells[1]), cells[3], int(cells[6].replace(",", "")))
+    total, _, total_ops = rows.pop("**total**")
     for name in ("physics (env.sim.step)", "observation terms", "reward terms", "termination terms",
                  "resets (event manager + masked writes)", "policy + value forward (alg.act)",
                  "PPO update (alg.update)", "rsl_rl logger, per step",
@@ -134,10 +167,15 @@ def test_bench_prints_the_training_split_adding_up_to_the_iteration_and_the_rati
     # The rows are exclusive times of nested wrappers whose outermost is runner.learn, and the profiled
     # iteration is perf_counter around that same call: they differ only by one wrapper's entry and exit
     # (microseconds) and the table's 2-decimal rounding -- 1 % (+1 ms) leaves room for neither to matter.
-    assert sum(ms for ms, _ in rows.values()) == pytest.approx(profiled, rel=0.01, abs=1.0)
+    assert sum(ms for ms, _, _ in rows.values()) == pytest.approx(profiled, rel=0.01, abs=1.0)
     assert total == pytest.approx(profiled, rel=0.01, abs=1.0)
     # the wrapped sections cover the loop: what rsl_rl does between them is a small rest
     assert rows["rsl_rl loop: rest"][0] < 0.1 * profiled
+    # torch ops of the counted iteration: none in the physics (Warp kernels), some in every manager's terms
+    assert "Torch ops: the non-view aten ops of one more, untimed iteration" in out
+    assert rows["physics (env.sim.step)"][2] == 0 and total_ops == sum(ops for _, _, ops in rows.values())
+    for name in ("observation terms", "reward terms", "termination terms", "PPO update (alg.update)"):
+        assert rows[name][2] > 0, (name, out)
 
 
 def _loggers(n):

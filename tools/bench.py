@@ -148,10 +148,11 @@ TRAIN_SECTIONS = (  # (object path from (runner, env), attribute, row) in the ta
 )
 
 
-def wrap_training(prof, runner, env) -> None:
+def wrap_training(prof, runner, env, syncs: bool = True) -> None:
     """Time the training loop's parts by wrapping the live objects' methods (this process only;
     ``prof.restore()`` undoes it). The PPO update and the NaN guard and flag are wrapped on their classes:
-    StandUpRunner.learn rebinds ``alg.update`` and ``alg.process_env_step`` on the instance."""
+    StandUpRunner.learn rebinds ``alg.update`` and ``alg.process_env_step`` on the instance. ``syncs``: count
+    host-sync points too (``prof.count_syncs()``)."""
     import rsl_rl.runners.on_policy_runner as opr
 
     from standup.jobs.training import FiniteGuard, RolloutFlag
@@ -164,7 +165,8 @@ def wrap_training(prof, runner, env) -> None:
         for part in rest:
             obj = getattr(obj, part, None)
         prof.wrap(obj, attr, row)
-    prof.count_syncs()
+    if syncs:
+        prof.count_syncs()
 
 
 def timed_learn(runner, iters, device, quiet) -> float:
@@ -240,6 +242,15 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
             finally:
                 prof.restore()
             out.update(profiled_iter_ms=1e3 * pdt / iters, profile_mode=prof.mode)
+            if compile_mode is None:  # one more iteration, untimed, counting each section's torch ops
+                counter = Profiler(env.device, "wall")
+                wrap_training(counter, runner, env, syncs=False)
+                counter.count_ops()
+                try:
+                    timed_learn(runner, 1, env.device, quiet)
+                finally:
+                    counter.restore()
+                out["ops"] = counter.ops_per_iteration(1)
         return out, prof
     finally:
         torch.set_float32_matmul_precision("highest")
@@ -293,7 +304,11 @@ def profile_report(r, prof) -> str:
             f"Unprofiled iteration {r['iter_ms']:.1f} ms, profiled {r['profiled_iter_ms']:.1f} ms; logging: "
             f"{'rsl_rl logger with a null writer (as in training)' if r['logging'] else 'off (log_dir=None)'}. "
             "Host-sync points: calls that wait for the device (.item/.cpu/.tolist/nonzero/bool()/float()...); "
-            "on CPU counted as if on a GPU.\n\n" + prof.table(r["iters"]))
+            "on CPU counted as if on a GPU. "
+            + ("Torch ops: the non-view aten ops of one more, untimed iteration (on a GPU each is a kernel launch; "
+               "Warp's physics kernels are not torch ops)." if "ops" in r else
+               "Torch ops not counted under torch.compile.")
+            + "\n\n" + prof.table(r["iters"], ops=r.get("ops")))
 
 
 def bench_cpu_mujoco(m, seconds=2.0):

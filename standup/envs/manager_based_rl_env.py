@@ -189,32 +189,33 @@ class ManagerBasedRLEnv(VecEnv):
     # -- logging --------------------------------------------------------------------------------
     def _new_log_acc(self):
         z = lambda: torch.zeros((), device=self.device)  # noqa: E731
-        acc = {f"Episode_Reward/{k}": z() for k in self.reward_manager.names}
-        acc.update({f"Episode_Termination/{k}": z() for k in self.termination_manager.names})
-        acc["episodes"] = z()
-        acc["Episode/length_s"] = z()
-        return acc
+        return {"reward": torch.zeros(len(self.reward_manager.names), device=self.device),
+                "termination": torch.zeros(len(self.termination_manager.names), device=self.device),
+                "episodes": z(), "length_s": z(), "command": {}}
 
     def _accumulate_log(self, done, terminated, time_out):
+        """Add the episodes that ended this step to the log's device-side sums (no host sync)."""
         acc = self._log_acc
-        sums = self.reward_manager.reset(done)
+        sums = self.reward_manager.reset(done)  # (reward terms, N)
         steps = self.episode_length_buf.clamp(min=1).float()
-        for k, v in sums.items():
-            acc[f"Episode_Reward/{k}"] += (v / steps).sum()  # mean reward per step of each finished episode
-        for k, v in self.termination_manager.last.items():
-            acc[f"Episode_Termination/{k}"] += (v & done).sum()
+        acc["reward"] += (sums / steps).sum(-1)  # mean reward per step of each finished episode, per term
+        if self.termination_manager.names:
+            acc["termination"] += (torch.stack(list(self.termination_manager.last.values())) & done).sum(-1)
         acc["episodes"] += done.sum()
-        acc["Episode/length_s"] += (done * steps).sum() * self.dt
+        acc["length_s"] += (done * steps).sum() * self.dt
+        cmd = acc["command"]
         for k, v in self.command_manager.episode_log(done).items():
-            key = f"Episode/{k}"
-            acc[key] = acc[key] + v if key in acc else v
+            cmd[k] = cmd[k] + v if k in cmd else v
 
     def _flush_log(self) -> dict[str, float]:
+        """The log's means over the episodes that ended since the last flush (one host sync), and reset it."""
         acc = self._log_acc
-        n = float(acc.pop("episodes"))
-        out = {}
-        if n > 0:
-            out = {k: float(v) / n for k, v in acc.items()}
+        keys = ([f"Episode_Reward/{k}" for k in self.reward_manager.names]
+                + [f"Episode_Termination/{k}" for k in self.termination_manager.names]
+                + ["Episode/length_s"] + [f"Episode/{k}" for k in acc["command"]])
+        scalars = torch.stack([acc["length_s"], *acc["command"].values(), acc["episodes"]]).float()
+        *values, n = torch.cat([acc["reward"], acc["termination"].float(), scalars]).tolist()
+        out = {k: v / n for k, v in zip(keys, values)} if n > 0 else {}
         out["Curriculum/progress"] = self.training_progress()
         for k, v in self.curriculum_manager.state.items():
             out[f"Curriculum/{k}"] = float(v)
