@@ -25,7 +25,10 @@ would stay on the host there (e.g. the optimiser's step counters).
 Torch ops (``count_ops()``): every aten op that is not a view (on a GPU each one is at least one kernel launch
 and its host-side dispatch), counted per innermost section by a ``TorchDispatchMode``. The mode adds Python work
 to every op, so count in iterations that are not timed. Warp's kernels (the physics) are not torch ops and are
-not counted, nor is the work inside a torch.compile'd region.
+not counted, nor is the work inside a torch.compile'd region. Tensors made from Python data (``aten.lift_fresh``:
+``torch.tensor(data)``, indexing with a list) are counted apart (``host_data``; not among the ops): on a GPU,
+using one on the device is a blocking copy that waits for the device, a host sync that ``count_syncs()``
+(which wraps tensor methods) does not see.
 """
 
 from __future__ import annotations
@@ -91,6 +94,7 @@ class Profiler:
         self._patches: list[tuple[object, str, object]] = []
         self._in_sync = 0
         self.ops: dict[str, int] = defaultdict(int)
+        self.host_data: dict[str, int] = defaultdict(int)  # tensors made from Python data (count_ops)
         self._op_mode: TorchDispatchMode | None = None
 
     # -- sections ---------------------------------------------------------------------------------
@@ -225,8 +229,8 @@ class Profiler:
         share of the total, calls, host-sync points and their wait per iteration."""
         wall, gpu = self.exclusive()
         total_w, total_g = sum(wall.values()), sum(gpu.values())
-        names = [n for n in self.order if n in wall or self.syncs.get(n) or self.ops.get(n)]
-        if self.syncs.get(OUTSIDE) or self.ops.get(OUTSIDE):
+        names = [n for n in self.order if n in wall or self.syncs.get(n) or self.ops.get(n) or self.host_data.get(n)]
+        if self.syncs.get(OUTSIDE) or self.ops.get(OUTSIDE) or self.host_data.get(OUTSIDE):
             names.append(OUTSIDE)
         it = max(1, iterations)
         out = []
@@ -237,6 +241,7 @@ class Profiler:
                    "sync_ms": 1e3 * self.sync_s.get(n, 0.0) / it}
             if self.ops:
                 row["ops"] = self.ops.get(n, 0) / it
+                row["host_data"] = self.host_data.get(n, 0) / it
             if gpu:
                 row["gpu_ms"] = 1e3 * gpu.get(n, 0.0) / it
                 row["gpu_share"] = 100 * gpu.get(n, 0.0) / total_g if total_g else 0.0
@@ -244,9 +249,10 @@ class Profiler:
         return out
 
     def table(self, iterations: int, labels: dict[str, str] | None = None,
-              ops: dict[str, float] | None = None) -> str:
+              ops: dict[str, float] | None = None, host_data: dict[str, float] | None = None) -> str:
         """The Markdown table of :meth:`rows`, with a total row; a "torch ops / iteration" column where ``ops``
-        (section -> ops an iteration, e.g. another Profiler's :meth:`ops_per_iteration`) is given."""
+        (section -> ops an iteration, e.g. another Profiler's :meth:`ops_per_iteration`) is given, and a "tensors
+        from host data / iteration" column where ``host_data`` is (:meth:`host_data_per_iteration`)."""
         rows, labels = self.rows(iterations), labels or {}
         gpu = bool(rows) and "gpu_ms" in rows[0]
         head = "| section | ms / iteration | share % |"
@@ -256,8 +262,12 @@ class Profiler:
             rule += "---:|---:|"
         head += " calls / iteration | host-sync points / iteration | host-sync wait ms / iteration |"
         rule += "---:|---:|---:|"
+        extra = [(d, f) for d, f in ((ops, ",.0f"), (host_data, "g")) if d is not None]
         if ops is not None:
             head += " torch ops / iteration |"
+            rule += "---:|"
+        if host_data is not None:
+            head += " tensors from host data / iteration |"
             rule += "---:|"
         lines = [head, rule]
         for r in rows:
@@ -265,15 +275,15 @@ class Profiler:
             if gpu:
                 line += f" {r['gpu_ms']:.2f} | {r['gpu_share']:.1f} |"
             line += f" {r['calls']:g} | {r['syncs']:g} | {r['sync_ms']:.2f} |"
-            if ops is not None:
-                line += f" {ops.get(r['section'], 0):,.0f} |"
+            for d, f in extra:
+                line += f" {d.get(r['section'], 0):{f}} |"
             lines.append(line)
         tot = f"| **total** | {sum(r['ms'] for r in rows):.2f} | 100.0 |"
         if gpu:
             tot += f" {sum(r['gpu_ms'] for r in rows):.2f} | 100.0 |"
         tot += f" | {sum(r['syncs'] for r in rows):g} | {sum(r['sync_ms'] for r in rows):.2f} |"
-        if ops is not None:
-            tot += f" {sum(ops.get(r['section'], 0) for r in rows):,.0f} |"
+        for d, f in extra:
+            tot += f" {sum(d.get(r['section'], 0) for r in rows):{f}} |"
         lines.append(tot)
         return "\n".join(lines)
 
@@ -281,16 +291,25 @@ class Profiler:
         """Section -> torch ops counted per iteration (``count_ops``), over ``iterations`` iterations."""
         return {n: v / max(1, iterations) for n, v in self.ops.items()}
 
+    def host_data_per_iteration(self, iterations: int) -> dict[str, float]:
+        """Section -> tensors made from Python data per iteration (``count_ops``), over ``iterations``."""
+        return {n: v / max(1, iterations) for n, v in self.host_data.items()}
+
 
 class _OpCounter(TorchDispatchMode):
-    """Adds each non-view aten op to its profiler's innermost open section (OUTSIDE when none is)."""
+    """Adds each non-view aten op to its profiler's innermost open section's ``ops`` (OUTSIDE when none is
+    open), and each tensor made from Python data (``lift_fresh``, a view op) to its ``host_data``."""
 
     def __init__(self, prof: Profiler):
         super().__init__()
         self.prof = prof
 
     def __torch_dispatch__(self, func, types, args=(), kwargs=None):
-        if not func.is_view:
+        if func is torch.ops.aten.lift_fresh.default or not func.is_view:
             stack = self.prof._stack
-            self.prof.ops[stack[-1] if stack else OUTSIDE] += 1
+            where = stack[-1] if stack else OUTSIDE
+            if func.is_view:  # lift_fresh (a tensor from Python data) aliases its input: not an op of its own
+                self.prof.host_data[where] += 1
+            else:
+                self.prof.ops[where] += 1
         return func(*args, **(kwargs or {}))

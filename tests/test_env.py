@@ -250,6 +250,30 @@ def test_interval_push_in_step_reaches_only_the_worlds_due(env_events):
     assert float(e.event_manager.time_left["push"][0]) == pytest.approx(100.0)
 
 
+def test_a_step_makes_no_tensor_from_python_data(env_events):
+    """No term, reset or push builds a tensor from Python data during a step: on a GPU, indexing with a list
+    or ``torch.tensor(...)`` copies to the device and waits for it (a host sync each step; the feet's list
+    index in the foot-slip reward was one)."""
+    from standup.profiling import OUTSIDE, Profiler
+
+    e = env_events
+    e.reset()
+    zeros = torch.zeros(N, e.num_actions)
+    e.step(zeros)  # first-use caches (index tensors) are made here, outside the counted steps
+    e.event_manager.time_left["push"] = torch.tensor([0.001, 50.0, 0.001])  # world 0 and 2 are pushed
+    e.episode_length_buf[1] = e.max_episode_length  # world 1 times out and is reset inside the step
+    p = Profiler("cpu")
+    p.count_ops()
+    try:
+        e.step(zeros)
+        e.step(zeros)
+    finally:
+        p.restore()
+    assert int(e.episode_length_buf[1]) <= 2 and float(e.event_manager.time_left["push"][0]) > 50.0  # both happened
+    assert p.ops[OUTSIDE] > 100  # the counter saw the step's ops
+    assert dict(p.host_data) == {}
+
+
 def test_robot_cfg_names_are_checked():
     from standup.sim.robot import RobotCfg
     from standup.sim.scene import RobotIndex, build_robot_model

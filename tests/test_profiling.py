@@ -102,25 +102,33 @@ class Ops:
         y = self.x.view(2, 3).t()              # views: not counted
         return (y + 1) * 2                     # 2 ops
 
+    def host(self):
+        return self.x[[0, 2]]                  # 1 op (the index) and 1 tensor from host data (the list)
+
 
 def test_ops_are_counted_per_innermost_section_views_excluded_until_restore():
     ops = Ops()
     p = Profiler("cpu")
     p.wrap(ops, "outer", "outer")
     p.wrap(ops, "inner", "inner")
+    p.wrap(ops, "host", "host")
     p.count_ops()
     for _ in range(3):
         ops.outer()
+        ops.host()
     ops.x.add(1)                               # outside any section
     p.restore()
     ops.outer()                                # after restore: neither timed nor counted
-    assert dict(p.ops) == {"inner": 6, "outer": 3, OUTSIDE: 1}
-    assert p.ops_per_iteration(3) == {"inner": 2, "outer": 1, OUTSIDE: pytest.approx(1 / 3)}
+    ops.host()
+    assert dict(p.ops) == {"inner": 6, "outer": 3, "host": 3, OUTSIDE: 1}
+    assert p.ops_per_iteration(3) == {"inner": 2, "outer": 1, "host": 1, OUTSIDE: pytest.approx(1 / 3)}
+    assert p.host_data_per_iteration(3) == {"host": 1}
     rows = {r["section"]: r for r in p.rows(3)}
     assert rows["inner"]["ops"] == 2 and rows["outer"]["ops"] == 1 and rows[OUTSIDE]["ops"] == pytest.approx(1 / 3)
-    table = p.table(3, ops={"outer": 1, "inner": 2})
-    assert "| torch ops / iteration |" in table.splitlines()[0]
-    assert table.splitlines()[2].endswith("| 1 |") and table.splitlines()[-1].endswith("| 3 |")
+    assert rows["host"]["host_data"] == 1 and rows["inner"]["host_data"] == 0
+    table = p.table(3, ops={"outer": 1, "inner": 2}, host_data={"inner": 4})
+    assert "| torch ops / iteration | tensors from host data / iteration |" in table.splitlines()[0]
+    assert table.splitlines()[2].endswith("| 1 | 0 |") and table.splitlines()[-1].endswith("| 3 | 4 |")
     assert "torch ops" not in p.table(3)      # no column unless asked for
 
 
@@ -155,9 +163,9 @@ def test_bench_prints_the_training_split_adding_up_to_the_iteration_and_the_rati
     rows = {}
     for line in out.splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if line.startswith("| ") and len(cells) == 7 and re.fullmatch(r"[\d.]+", cells[1]):
-            rows[cells[0]] = (float(cells[1]), cells[3], int(cells[6].replace(",", "")))
-    total, _, total_ops = rows.pop("**total**")
+        if line.startswith("| ") and len(cells) == 8 and re.fullmatch(r"[\d.]+", cells[1]):
+            rows[cells[0]] = (float(cells[1]), cells[3], int(cells[6].replace(",", "")), float(cells[7]))
+    total, _, total_ops, _ = rows.pop("**total**")
     for name in ("physics (env.sim.step)", "observation terms", "reward terms", "termination terms",
                  "resets (event manager + masked writes)", "policy + value forward (alg.act)",
                  "PPO update (alg.update)", "rsl_rl logger, per step",
@@ -167,15 +175,19 @@ def test_bench_prints_the_training_split_adding_up_to_the_iteration_and_the_rati
     # The rows are exclusive times of nested wrappers whose outermost is runner.learn, and the profiled
     # iteration is perf_counter around that same call: they differ only by one wrapper's entry and exit
     # (microseconds) and the table's 2-decimal rounding -- 1 % (+1 ms) leaves room for neither to matter.
-    assert sum(ms for ms, _, _ in rows.values()) == pytest.approx(profiled, rel=0.01, abs=1.0)
+    assert sum(ms for ms, *_ in rows.values()) == pytest.approx(profiled, rel=0.01, abs=1.0)
     assert total == pytest.approx(profiled, rel=0.01, abs=1.0)
     # the wrapped sections cover the loop: what rsl_rl does between them is a small rest
     assert rows["rsl_rl loop: rest"][0] < 0.1 * profiled
     # torch ops of the counted iteration: none in the physics (Warp kernels), some in every manager's terms
     assert "Torch ops: the non-view aten ops of one more, untimed iteration" in out
-    assert rows["physics (env.sim.step)"][2] == 0 and total_ops == sum(ops for _, _, ops in rows.values())
+    assert rows["physics (env.sim.step)"][2] == 0 and total_ops == sum(r[2] for r in rows.values())
     for name in ("observation terms", "reward terms", "termination terms", "PPO update (alg.update)"):
         assert rows[name][2] > 0, (name, out)
+    # no tensor from Python data in the env's step (on a GPU each would be a hidden host sync a step)
+    for name in ("physics (env.sim.step)", "observation terms", "reward terms", "termination terms",
+                 "resets (event manager + masked writes)", "env.step: rest (actions, reference, extras)"):
+        assert rows[name][3] == 0, (name, out)
 
 
 def _loggers(n):

@@ -41,6 +41,8 @@ def test_warp_matches_cpu_mujoco_from_lying_state(preset):
     assert moved > 1e-3
     assert max(errs) < 1e-4, f"max |qpos_warp - qpos_cpu| over 0.2 s = {max(errs):.2e}"  # measured ~1e-6
     assert int(sim.contacts_per_world()[0]) == d.ncon
+    with pytest.raises(ValueError, match="one kinematic tree, got 2"):  # the world body is a tree of its own
+        sim.body_lin_vel([0, 1])
 
 
 @pytest.mark.parametrize("preset", ["hard", "soft"])

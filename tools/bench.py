@@ -251,6 +251,7 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
                 finally:
                     counter.restore()
                 out["ops"] = counter.ops_per_iteration(1)
+                out["host_data"] = counter.host_data_per_iteration(1)
         return out, prof
     finally:
         torch.set_float32_matmul_precision("highest")
@@ -306,9 +307,10 @@ def profile_report(r, prof) -> str:
             "Host-sync points: calls that wait for the device (.item/.cpu/.tolist/nonzero/bool()/float()...); "
             "on CPU counted as if on a GPU. "
             + ("Torch ops: the non-view aten ops of one more, untimed iteration (on a GPU each is a kernel launch; "
-               "Warp's physics kernels are not torch ops)." if "ops" in r else
+               "Warp's physics kernels are not torch ops); tensors from host data: tensors the same iteration made from "
+               "Python data (on a GPU, a blocking copy to the device: a host sync the sync column misses)." if "ops" in r else
                "Torch ops not counted under torch.compile.")
-            + "\n\n" + prof.table(r["iters"], ops=r.get("ops")))
+            + "\n\n" + prof.table(r["iters"], ops=r.get("ops"), host_data=r.get("host_data")))
 
 
 def bench_cpu_mujoco(m, seconds=2.0):

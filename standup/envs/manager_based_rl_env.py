@@ -116,7 +116,7 @@ class ManagerBasedRLEnv(VecEnv):
 
     def foot_lin_vel(self) -> torch.Tensor:
         """World linear velocity of the foot body origins, (N, feet, 3)."""
-        return self.sim.body_lin_vel(list(self.robot.foot_bodies))
+        return self.sim.body_lin_vel(self.robot.foot_bodies)
 
     def foot_contact(self) -> torch.Tensor:
         """(N, feet) bool: foot has at least one active contact with the floor."""

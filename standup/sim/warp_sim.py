@@ -98,6 +98,7 @@ class WarpSim:
         self.expand_model_fields(per_world_fields)
         self._views()
         self.use_graph = self.wp_device.is_cuda if use_graph is None else bool(use_graph)
+        self._body_indices: dict[tuple[int, ...], tuple[torch.Tensor, int]] = {}  # see _body_index
         self._step_graph = None
         self._fwd_graph = None
 
@@ -189,15 +190,29 @@ class WarpSim:
             self.ctrl[ids] = ctrl.to(self.ctrl.dtype)
 
     def body_lin_vel(self, bodies) -> torch.Tensor:
-        """World linear velocity of the body frame origins ``bodies`` (list of ids), (N, len, 3).
+        """World linear velocity of the body frame origins ``bodies`` (ids of bodies of one kinematic
+        tree), (N, len, 3).
 
         ``cvel`` is (rotation, translation) about the subtree com of each body's root, so the
         velocity of a point p is lin + w x (p - subtree_com[root]) (MuJoCo's mj_objectVelocity).
         """
-        root = int(self.mj_model.body_rootid[bodies[0]])
-        cv = self.cvel[:, bodies]
-        arm = self.xpos[:, bodies] - self.subtree_com[:, root : root + 1]
+        idx, root = self._body_index(bodies)
+        cv = self.cvel[:, idx]
+        arm = self.xpos[:, idx] - self.subtree_com[:, root : root + 1]
         return cv[..., 3:] + torch.cross(cv[..., :3], arm, dim=-1)
+
+    def _body_index(self, bodies) -> tuple[torch.Tensor, int]:
+        """(device index tensor, root body) of ``bodies``, made once per distinct list: indexing a CUDA
+        tensor with a Python list copies the list to the device and waits for it, a host sync each call."""
+        key = tuple(int(b) for b in bodies)
+        hit = self._body_indices.get(key)
+        if hit is None:
+            roots = sorted({int(self.mj_model.body_rootid[b]) for b in key})
+            if len(roots) != 1:
+                raise ValueError(f"body_lin_vel: bodies {list(key)} must belong to one kinematic tree, "
+                                 f"got {len(roots)} (root bodies {roots})")
+            hit = self._body_indices[key] = (torch.tensor(key, dtype=torch.long, device=self.torch_device), roots[0])
+        return hit
 
     # -- contacts ------------------------------------------------------------------------------
     def active_contacts(self) -> torch.Tensor:
