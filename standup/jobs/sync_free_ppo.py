@@ -136,7 +136,9 @@ class SyncFreePPO(PPO):
         self.critic.update_normalization(obs)
 
         num_updates = self.num_learning_epochs * self.num_mini_batches
-        *means, lr = torch.cat([sums / num_updates, self._lr.view(1)]).tolist()  # the update's one host sync
+        # the update's one host sync (rsl_rl's normaliser updates above copy a tensor made from Python data to the
+        # device, each a blocking copy too: the first waits for the minibatches' kernels)
+        *means, lr = torch.cat([sums / num_updates, self._lr.view(1)]).tolist()
         self.learning_rate = lr
         self.storage.clear()
         return dict(zip(("value", "surrogate", "entropy"), means))
