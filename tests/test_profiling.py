@@ -226,6 +226,24 @@ def test_bench_trains_each_matmul_precision_and_restores_float32(monkeypatch):
     assert bench.variant(dict(out, matmul_precision="highest")) == "rsl_rl PPO update"
 
 
+def test_bench_reports_a_failed_op_count_and_keeps_the_timed_profile(monkeypatch):
+    """The op-counting iteration runs after the timed ones: if it fails, the report says why and the timed
+    profile is still printed (a GPU run loses nothing to the diagnostic)."""
+    from standup.profiling import Profiler
+
+    bench = load_bench()
+
+    def fail(self):
+        raise RuntimeError("no dispatch mode here")
+
+    monkeypatch.setattr(Profiler, "count_ops", fail)
+    out, prof = bench.bench_train(2, 1, "cpu", profile="wall", raw_steps=0)
+    assert out["ops_error"] == "RuntimeError: no dispatch mode here" and "ops" not in out
+    report = bench.profile_report(out, prof)
+    assert "Torch ops not counted: the counting iteration failed (RuntimeError: no dispatch mode here)." in report
+    assert "| physics (env.sim.step) |" in report and "torch ops / iteration" not in report
+
+
 def test_raw_physics_steps_from_the_states_it_is_given():
     """bench_raw from given states (a training's): worlds held 1 m above the floor touch nothing, lying ones do."""
     from standup.sim import floor, scene

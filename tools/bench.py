@@ -245,13 +245,15 @@ def bench_train(n, iters, device, motion="default", profile="auto", raw_steps=10
             if compile_mode is None:  # one more iteration, untimed, counting each section's torch ops
                 counter = Profiler(env.device, "wall")
                 wrap_training(counter, runner, env, syncs=False)
-                counter.count_ops()
                 try:
+                    counter.count_ops()
                     timed_learn(runner, 1, env.device, quiet)
+                    out["ops"] = counter.ops_per_iteration(1)
+                    out["host_data"] = counter.host_data_per_iteration(1)
+                except Exception as e:  # a diagnostic after the timed results: its failure is reported, not fatal
+                    out["ops_error"] = f"{type(e).__name__}: {e}"
                 finally:
                     counter.restore()
-                out["ops"] = counter.ops_per_iteration(1)
-                out["host_data"] = counter.host_data_per_iteration(1)
         return out, prof
     finally:
         torch.set_float32_matmul_precision("highest")
@@ -309,6 +311,7 @@ def profile_report(r, prof) -> str:
             + ("Torch ops: the non-view aten ops of one more, untimed iteration (on a GPU each is a kernel launch; "
                "Warp's physics kernels are not torch ops); tensors from host data: tensors the same iteration made from "
                "Python data (on a GPU, a blocking copy to the device: a host sync the sync column misses)." if "ops" in r else
+               f"Torch ops not counted: the counting iteration failed ({r['ops_error']})." if "ops_error" in r else
                "Torch ops not counted under torch.compile.")
             + "\n\n" + prof.table(r["iters"], ops=r.get("ops"), host_data=r.get("host_data")))
 
