@@ -289,11 +289,15 @@ class Profiler:
 
     def ops_per_iteration(self, iterations: int) -> dict[str, float]:
         """Section -> torch ops counted per iteration (``count_ops``), over ``iterations`` iterations."""
-        return {n: v / max(1, iterations) for n, v in self.ops.items()}
+        return _per_iteration(self.ops, iterations)
 
     def host_data_per_iteration(self, iterations: int) -> dict[str, float]:
         """Section -> tensors made from Python data per iteration (``count_ops``), over ``iterations``."""
-        return {n: v / max(1, iterations) for n, v in self.host_data.items()}
+        return _per_iteration(self.host_data, iterations)
+
+
+def _per_iteration(counts: dict[str, int], iterations: int) -> dict[str, float]:
+    return {n: v / max(1, iterations) for n, v in counts.items()}
 
 
 class _OpCounter(TorchDispatchMode):

@@ -1,4 +1,4 @@
-"""standup/profiling.py and the training split / ratio lines of tools/bench.py."""
+"""standup/profiling.py, standup/jobs/benchmark.py and the training split / ratio lines of tools/bench.py."""
 
 import re
 import subprocess
@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 import torch
 
+from standup.jobs import benchmark
 from standup.profiling import OUTSIDE, Profiler
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -211,7 +212,7 @@ def test_bench_trains_each_matmul_precision_and_restores_float32(monkeypatch):
     from standup.jobs.training import StandUpRunner
 
     calls = []
-    monkeypatch.setattr(bench.torch, "set_float32_matmul_precision", calls.append)
+    monkeypatch.setattr(benchmark.torch, "set_float32_matmul_precision", calls.append)
     built = StandUpRunner.__init__
 
     def runner_init(self, *args, **kwargs):
@@ -219,7 +220,7 @@ def test_bench_trains_each_matmul_precision_and_restores_float32(monkeypatch):
         built(self, *args, **kwargs)
 
     monkeypatch.setattr(StandUpRunner, "__init__", runner_init)
-    out, prof = bench.bench_train(2, 1, "cpu", profile="off", raw_steps=1, matmul_precision="high")
+    out, prof = benchmark.bench_train(2, 1, "cpu", profile="off", raw_steps=1, matmul_precision="high")
     assert calls == ["high", "runner", "highest"] and prof is None
     assert out["steps_per_env"] == 24  # the task's rollout length where none is asked for
     assert out["matmul_precision"] == "high" and bench.variant(out) == "rsl_rl PPO update, matmul precision high"
@@ -237,7 +238,7 @@ def test_bench_reports_a_failed_op_count_and_keeps_the_timed_profile(monkeypatch
         raise RuntimeError("no dispatch mode here")
 
     monkeypatch.setattr(Profiler, "count_ops", fail)
-    out, prof = bench.bench_train(2, 1, "cpu", profile="wall", raw_steps=0)
+    out, prof = benchmark.bench_train(2, 1, "cpu", profile="wall", raw_steps=0)
     assert out["ops_error"] == "RuntimeError: no dispatch mode here" and "ops" not in out
     report = bench.profile_report(out, prof)
     assert "Torch ops not counted: the counting iteration failed (RuntimeError: no dispatch mode here)." in report
@@ -248,12 +249,11 @@ def test_raw_physics_steps_from_the_states_it_is_given():
     """bench_raw from given states (a training's): worlds held 1 m above the floor touch nothing, lying ones do."""
     from standup.sim import floor, scene
 
-    bench = load_bench()
     m = scene.build_model(floor.preset("hard"))
-    q = torch.tensor(bench.lying_states(m, 2, noise=0.0), dtype=torch.float32)  # the keyframe: no self-contact
-    _, lying, lying_most, lying_rows = bench.bench_raw(m, 2, 5, "cpu", states=(q, torch.zeros(2, m.nv), q[:, 7:]))
+    q = torch.tensor(benchmark.lying_states(m, 2, noise=0.0), dtype=torch.float32)  # the keyframe: no self-contact
+    _, lying, lying_most, lying_rows = benchmark.bench_raw(m, 2, 5, "cpu", states=(q, torch.zeros(2, m.nv), q[:, 7:]))
     q[:, 2] += 1.0
-    _, flying, most, flying_rows = bench.bench_raw(m, 2, 5, "cpu", states=(q, torch.zeros(2, m.nv), q[:, 7:]))
+    _, flying, most, flying_rows = benchmark.bench_raw(m, 2, 5, "cpu", states=(q, torch.zeros(2, m.nv), q[:, 7:]))
     assert lying >= 8 and flying == 0 and most == 0  # settled lying: 11 contacts
     # a pyramidal condim-3 contact takes 4 constraint rows; in the air only joint limits are left
     assert lying_rows >= 4 * lying_most and flying_rows < lying_rows
@@ -267,9 +267,9 @@ def test_raw_physics_with_too_few_constraint_rows_is_an_error_not_a_rate():
     bench = load_bench()
     m = scene.build_model(floor.preset("hard"))
     with pytest.raises(ContactOverflowError, match="NEFC"):  # 32 rows hold qpos0's 29, not the settled lying
-        bench.bench_raw(m, 2, 2, "cpu", njmax=32)
+        benchmark.bench_raw(m, 2, 2, "cpu", njmax=32)
     with pytest.raises(ContactOverflowError, match="njmax must be >= 29.*njmax=8: raise sim.nconmax / sim.njmax"):
-        bench.bench_raw(m, 2, 2, "cpu", njmax=8)  # below qpos0's own rows: refused when the data is made
+        benchmark.bench_raw(m, 2, 2, "cpu", njmax=8)  # below qpos0's own rows: refused when the data is made
     table = bench.raw_env_table([("hard", 2, 8, None, None, None, None, None, None, None, 30000.0),
                                  ("hard", 2, 400, 950.0, 110.0, 0.93, 11.0, 12, 52, float("nan"), 30000.0)])
     assert "| hard | 2 | 8 | overflow | | | | | > 8 | | 30,000 |" in table
@@ -355,7 +355,7 @@ def test_scale_report_tells_out_of_memory_from_other_failures(monkeypatch, capsy
 
 def test_scale_child_trains_the_full_env_without_a_raw_sim_beside_it(monkeypatch):
     bench = load_bench()
-    monkeypatch.setattr(bench, "bench_raw", lambda *a, **k: pytest.fail("the scale child built a raw sim"))
+    monkeypatch.setattr(benchmark, "bench_raw", lambda *a, **k: pytest.fail("the scale child built a raw sim"))
     r = bench.scale_child(2, "cpu", "default")
     assert r["worlds"] == 2 and r["steps_per_s"] > 0 and r["iter_ms"] > 0
 
@@ -397,15 +397,14 @@ def test_bench_split_has_no_per_step_nan_check_host_syncs(sync_free):
     from standup.config import AgentCfg
     from standup.jobs.training import StandUpRunner, rsl_rl_cfg
 
-    bench = load_bench()
     agent = AgentCfg(num_envs=4, num_steps_per_env=6, hidden_dims=[8], num_mini_batches=2,
                      sync_free_update=sync_free)
     env = ExplodingEnv(calm_steps=10**9)
     with contextlib.redirect_stdout(io.StringIO()):
         runner = StandUpRunner(env, rsl_rl_cfg(agent, logger="jsonl"), log_dir=None, device="cpu")
-        bench.production_logging(runner)
+        benchmark.production_logging(runner)
         prof = Profiler("cpu")
-        bench.wrap_training(prof, runner, env)
+        benchmark.wrap_training(prof, runner, env)
         try:
             runner.learn(2)
         finally:
