@@ -16,11 +16,11 @@ sys.path.insert(0, str(ROOT))
 def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
     clip = tmp_path / "clip.npz"
     clip.write_bytes(b"")  # only its existence is checked in a dry run
-    env = dict(os.environ, DRY="1", CLIP=str(clip), CELLS="default rsi mb48 track nohand", SEEDS="1 2")
+    env = dict(os.environ, DRY="1", CLIP=str(clip), CELLS="default rsi mb48 track nohand fast_h360", SEEDS="1 2")
     p = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=60)
     assert p.returncode == 0, p.stderr
     lines = p.stdout.splitlines()
-    assert len(lines) == 10 and all(line.endswith(("reproduce.sh default", f"reproduce.sh {clip}")) for line in lines)
+    assert len(lines) == 12 and all(line.endswith(("reproduce.sh default", f"reproduce.sh {clip}")) for line in lines)
     rsi = [x for x in lines if "rsi_seed2" in x][0]
     assert 'HARD_ARGS="start=whole"' in rsi and "seed=2" in rsi
     mb = [x for x in lines if "mb48_seed1" in x][0]
@@ -28,6 +28,8 @@ def test_study_cells_pass_their_settings_to_reproduce(tmp_path):
     assert [x for x in lines if "track_seed1" in x][0].startswith('STAGES="ablation"')
     nohand = [x for x in lines if "nohand_seed1" in x][0]  # every stage: the hands collide with nothing
     assert "env.robot.visual_only=[left_hand_collision,right_hand_collision]\"" in nohand and 'HARD_ARGS=""' in nohand
+    h360 = [x for x in lines if "fast_h360_seed1" in x][0]  # the recipe, its hard stage named longer on the command line
+    assert 'HARD_ARGS="agent.max_iterations=360"' in h360 and "recipe=fast" in h360 and 'SOFT_ARGS=""' in h360
     # WORLDS=8192: the same samples (720 + 100 iterations at 4096 -> 360 + 50) and minibatch size (4 -> 8)
     w = subprocess.run(["bash", "tools/study.sh"], cwd=ROOT, env=dict(env, CELLS="rsi mb48", SEEDS="2", WORLDS="8192"),
                        capture_output=True, text=True, timeout=60)

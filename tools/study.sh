@@ -85,6 +85,9 @@
 #             policies that fell with the mean action stood with sampled ones (63 of 64, 32 of 32 worlds)
 #   fast      recipe=fast as tasks/recipes.py has it now, nothing else (since 2026-12-24, thirty-sixth session:
 #             fast_ssc_8k_sf_std08_h260s200, which stood in both seeds; FAST_HARD and FAST_SOFT do not change it)
+#   fast_h360 recipe=fast with a hard stage of 360 iterations instead of its 260: the hard stage's own policy fell on
+#             hard in seeds 1, 4 and 5 of five (2026-12-24/25); fast_ssc_8k_sf (its std from 1.0, not 0.8) stood on
+#             the hard floor from iteration 325 of its 360
 #   fast_clip the same recipe on the clip (CLIP): the human-demonstration issue asks for one default for both
 #   roll      the second shipped motion (motions/roll_standup.csv: roll onto the front, hands and knees, rise), the
 #             paper's protocol like default; the issue asks for it trained the same way and shipped if it stands
@@ -122,7 +125,7 @@ PY
 ) || exit 2
   SCALE_EVERY=${SCALE_EVERY//,/ }; TAG="_w$WORLDS"
 fi
-KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust robust_staged robust_push robust_push_wide robust_hist robust_hist_only robust_ent fast_rsi fast_ssc fast_rev fast_ssc_8k fast_ssc_8k_sf fast_ssc_8k_sf_std08 fast_ssc_8k_sf_ent fast_ssc_8k_sf_std08_s200 fast_ssc_8k_sf_std08_h260s200 fast_ssc_8k_sf_std08_cap fast fast_clip"  # the cells below
+KNOWN="default ablation paper rsi ssc ssc_hold reverse ground authors mb48 fixedlr fric06 nohand track roll robust robust_staged robust_push robust_push_wide robust_hist robust_hist_only robust_ent fast_rsi fast_ssc fast_rev fast_ssc_8k fast_ssc_8k_sf fast_ssc_8k_sf_std08 fast_ssc_8k_sf_ent fast_ssc_8k_sf_std08_s200 fast_ssc_8k_sf_std08_h260s200 fast_ssc_8k_sf_std08_cap fast fast_h360 fast_clip"  # the cells below
 cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args>|<every-stage args>"
   case $1 in
     default)  echo "default|complete|||" ;;
@@ -158,6 +161,7 @@ cell() {  # cell <name> -> "<motion>|<stages>|<hard-stage args>|<soft-stage args
     fast_ssc_8k_sf_std08_s200) echo "default|complete|$FAST|agent.max_iterations=200|recipe=fast" ;;
     fast_ssc_8k_sf_std08_h260s200) echo "default|complete|agent.max_iterations=260|agent.max_iterations=200|recipe=fast" ;;
     fast)     echo "default|complete|||recipe=fast" ;;
+    fast_h360) echo "default|complete|agent.max_iterations=360||recipe=fast" ;;
     fast_clip) echo "$CLIP|complete|||recipe=fast" ;;
     *) echo "[study] unknown cell '$1' (known: $KNOWN)" >&2
        return 2 ;;
